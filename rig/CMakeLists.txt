@@ -42,3 +42,10 @@ target_sources(fogrig_rig PRIVATE
   cli/cmd_recover.cpp)
 target_link_libraries(fogrig_rig PRIVATE tomlplusplus::tomlplusplus SQLiteCpp SQLite::SQLite3
                                          nlohmann_json::nlohmann_json)
+
+if(FOGRIG_BUILD_FUZZERS AND CMAKE_CXX_COMPILER_ID STREQUAL "Clang")
+  add_executable(fuzz_plan_loader fuzz/fuzz_plan_loader.cpp)
+  target_link_libraries(fuzz_plan_loader PRIVATE fogrig::rig fogrig::warnings)
+  target_link_options(fuzz_plan_loader PRIVATE -fsanitize=fuzzer)
+  set_target_properties(fuzz_plan_loader PROPERTIES RUNTIME_OUTPUT_DIRECTORY ${PROJECT_BINARY_DIR}/bin)
+endif()
