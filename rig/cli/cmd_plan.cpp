@@ -3,6 +3,7 @@
 #include <cmath>
 #include <cstdio>
 #include <memory>
+#include <nlohmann/json.hpp>
 #include <string>
 #include <system_error>
 
@@ -18,6 +19,7 @@ namespace plan = rig::plan;
 struct PlanCheckOptions {
   std::string file;
   bool quiet = false;
+  bool json = false;
 };
 
 std::string clock_text(Seconds s) {
@@ -110,6 +112,33 @@ void print_summary(const plan::Plan& p, const plan::Timeline& tl) {
   std::printf("\n");
 }
 
+// The machine-readable form for scripts (scripts/faults, scripts/soak): validity, the expected
+// durations and the expanded steps. Diagnostics stay on stderr as in the text form.
+void print_json(const plan::LoadResult& r) {
+  nlohmann::ordered_json j;
+  j["ok"] = r.ok();
+  j["errors"] = r.error_count();
+  j["warnings"] = r.warning_count();
+  if (r.plan) {
+    const auto& p = *r.plan;
+    const auto tl = plan::compute_timeline(p);
+    j["name"] = p.name;
+    j["campaign"] = p.campaign;
+    j["gyro_rate_hz"] = p.devices.gyro.link.rate_hz;
+    j["expected_duration_s"] = tl.total.count();
+    j["max_duration_s"] = tl.max_total.count();
+    j["steps"] = nlohmann::ordered_json::array();
+    for (std::size_t i = 0; i < p.steps.size(); ++i)
+      j["steps"].push_back({{"step", i + 1},
+                            {"start_s", tl.steps[i].start.count()},
+                            {"duration_s", tl.steps[i].duration.count()},
+                            {"max_duration_s", tl.steps[i].max_duration.count()},
+                            {"describe", plan::describe(p.steps[i])},
+                            {"origin", p.steps[i].origin}});
+  }
+  std::printf("%s\n", j.dump(2).c_str());
+}
+
 void run_plan_check(const PlanCheckOptions& o) {
   plan::LoadResult r;
   try {
@@ -118,7 +147,10 @@ void run_plan_check(const PlanCheckOptions& o) {
     throw Failure(kExitUsage, e.what());
   }
   for (const auto& d : r.diagnostics) std::fprintf(stderr, "%s\n", plan::format(d).c_str());
-  if (r.plan && !o.quiet) print_summary(*r.plan, plan::compute_timeline(*r.plan));
+  if (o.json)
+    print_json(r);
+  else if (r.plan && !o.quiet)
+    print_summary(*r.plan, plan::compute_timeline(*r.plan));
   std::fflush(stdout);
   const std::size_t errors = r.error_count(), warnings = r.warning_count();
   if (!r.ok()) {
@@ -142,6 +174,8 @@ void add_plan_command(CLI::App& app, Context&) {
       "check", "Validate a plan and print its expanded steps and expected duration");
   check->add_option("PLAN", o->file, "Plan file (TOML), e.g. experiments/demo.toml")->required();
   check->add_flag("-q,--quiet", o->quiet, "Print only the problems, not the step list");
+  check->add_flag("--json", o->json,
+                  "Print JSON (ok, expected_duration_s, max_duration_s, steps) instead");
   check->footer(
       "Problems go to stderr, one a line: FILE:LINE:COLUMN: error|warning: message.\n"
       "The plan, its expanded steps and the expected duration go to stdout.\n"

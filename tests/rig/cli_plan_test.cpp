@@ -1,6 +1,7 @@
 // `fogrig plan check` as a user runs it.
 #include <gtest/gtest.h>
 
+#include <nlohmann/json.hpp>
 #include <sstream>
 #include <string>
 #include <vector>
@@ -44,6 +45,18 @@ TEST(CliPlanCheck, PrintsTheExpandedStepsAndDuration) {
   EXPECT_NE(r.out.find("rate axis 1 -> -50 deg/s at 100 deg/s^2"), std::string::npos) << r.out;
   EXPECT_NE(r.out.find("expected duration: 1 min 01 s"), std::string::npos) << r.out;
   EXPECT_NE(r.err.find("plan OK"), std::string::npos) << r.err;
+}
+
+TEST(CliPlanCheck, JsonGivesDurationAndSteps) {
+  const auto r = run({bin("fogrig"), "plan", "check", experiment("demo.toml"), "--json"});
+  ASSERT_EQ(r.exit_code, 0) << r.err;
+  const auto j = nlohmann::json::parse(r.out);
+  EXPECT_TRUE(j.at("ok").get<bool>());
+  EXPECT_EQ(j.at("name"), "demo");
+  EXPECT_EQ(j.at("steps").size(), 8U);
+  EXPECT_NEAR(j.at("expected_duration_s").get<double>(), 61.0, 1.0);
+  EXPECT_GE(j.at("max_duration_s").get<double>(), j.at("expected_duration_s").get<double>());
+  EXPECT_EQ(j.at("gyro_rate_hz").get<double>(), 100.0);
 }
 
 TEST(CliPlanCheck, EveryErrorWithFileLineAndColumnAndExit1) {
