@@ -106,8 +106,9 @@ def stop_pid(p):
 
 # ---- the plan ----------------------------------------------------------------------------------
 
-def write_plan(tmp, mock, short, speed):
-    # A rest for the filters' AR fit, a mirrored ladder, a closing rest. The gyro's stall timeout
+def write_plan(tmp, mock, short, speed, link_loss="abort"):
+    # A constant rate for the filters' AR fit (its ramp from rest also places the stored samples
+    # in the truth log: see match_to_truth), a mirrored ladder, a closing rest. The gyro's stall timeout
     # is in wall time; keep it above the scheduling jitter of a loaded 2-core machine.
     rates = "[20.0, 50.0]" if short else "[10.0, 20.0, 50.0, 100.0]"
     dwell = 4.0 if short else 8.0
@@ -128,7 +129,7 @@ orientation = "up"
 latitude_deg = 39.98
 [interlocks]
 table_fault = "abort"
-link_loss = "abort"
+link_loss = "{link_loss}"
 gyro_stall = "pause"
 gyro_unplug = "pause"
 pause_timeout_s = 60.0
@@ -145,8 +146,9 @@ params = {{ model = "dynamic", ar_fit_samples = 500 }}
 type = "dfakf"
 params = {{ model = "dynamic", ar_fit_samples = 500 }}
 [[steps]]
-kind = "rest"
-label = "initial rest"
+kind = "rate"
+label = "initial rate"
+rate_dps = 10.0
 dwell_s = 8.0
 [[steps]]
 kind = "ladder"
@@ -269,3 +271,90 @@ def plan_samples(fogrig_bin, plan):
     return int(j["expected_duration_s"] * RATE_HZ)
 
 
+
+
+# ---- matching the store against the truth log --------------------------------------------------
+# Every stored sample is one frame the mock made (a truth-log row with a sequence byte). The first
+# stored sample is found by its rate (the run starts at rest and ramps: a unique pattern under the
+# FOG noise); after it, each stored sample is the next row with its sequence byte within 127 rows.
+# Rows passed over are frames that never reached the store.
+
+def read_truth(path):
+    import numpy as np
+    t, seq, rate = [], [], []
+    with open(path) as f:
+        for r in csv.DictReader(f):
+            t.append(float(r["t_s"]))
+            seq.append(int(r["seq"]) if r["seq"] != "" else -1)
+            rate.append(float(r["fog_input_dps"]))
+    return np.array(t), np.array(seq, dtype=np.int64), np.array(rate)
+
+
+def stored_samples(db, run_id):
+    import numpy as np
+    c = sqlite3.connect("file:%s?mode=ro" % db, uri=True, timeout=10)
+    try:
+        rows = c.execute("SELECT device_seq, coalesce(rate_dps, 'nan') FROM samples "
+                         "WHERE run_id=? ORDER BY sample_index", (run_id,)).fetchall()
+    finally:
+        c.close()
+    return (np.array([r[0] for r in rows], dtype=np.int64),
+            np.array([float(r[1]) for r in rows]))
+
+
+def match_to_truth(truth, seq, rate, fit=2000):
+    """Row index in the truth log of every stored sample (-1 where the walk lost it), or None
+    when the start cannot be placed."""
+    import numpy as np
+    t_t, t_seq, t_rate = truth
+    n = len(seq)
+    if n == 0:
+        return np.zeros(0, dtype=np.int64)
+    m = min(n, fit)
+    d = np.zeros(m, dtype=np.int64)
+    d[1:] = np.cumsum((seq[1:m] - seq[:m - 1]) % 128)
+    best, best_score = None, None
+    for k in np.nonzero(t_seq == seq[0])[0]:
+        if k + d[-1] >= len(t_seq):
+            break
+        rows = k + d
+        if not np.all(t_seq[rows] == seq[:m]):
+            continue
+        r = rate[:m] - t_rate[rows]
+        r = r[np.isfinite(r)]
+        score = float(np.sum((r - np.median(r)) ** 2))
+        if best_score is None or score < best_score:
+            best, best_score = k, score
+    if best is None:
+        return None
+    rows = np.full(n, -1, dtype=np.int64)
+    p = int(best)
+    rows[0] = p
+    for i in range(1, n):
+        s = int(seq[i])
+        q = p + 1
+        end = min(p + 128, len(t_seq))
+        while q < end and t_seq[q] != s:
+            q += 1
+        if q >= end:
+            break  # alignment lost (a gap of 128 frames or more aliases the 7-bit sequence)
+        rows[i] = q
+        p = q
+    return rows
+
+
+def missing_rows(truth, rows, upto_t=None):
+    """Truth rows with a frame between the first and the last matched stored sample (or up to
+    simulated time `upto_t`) that no stored sample matched."""
+    import numpy as np
+    t_t, t_seq, _ = truth
+    ok = rows[rows >= 0]
+    if len(ok) == 0:
+        return np.zeros(0, dtype=np.int64)
+    lo = int(ok[0])
+    hi = int(ok[-1]) if upto_t is None else int(np.searchsorted(t_t, upto_t, side="right")) - 1
+    if hi < lo:
+        return np.zeros(0, dtype=np.int64)
+    frames = np.arange(lo, hi + 1)
+    frames = frames[t_seq[lo:hi + 1] >= 0]
+    return np.setdiff1d(frames, ok, assume_unique=True)
