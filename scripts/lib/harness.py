@@ -302,7 +302,7 @@ def stored_samples(db, run_id):
             np.array([float(r[1]) for r in rows]))
 
 
-def match_to_truth(truth, seq, rate, fit=2000):
+def match_to_truth(truth, seq, rate, rate_hz=RATE_HZ, fit=2000):
     """Row index in the truth log of every stored sample (-1 where the walk lost it), or None
     when the start cannot be placed."""
     import numpy as np
@@ -310,12 +310,19 @@ def match_to_truth(truth, seq, rate, fit=2000):
     n = len(seq)
     if n == 0:
         return np.zeros(0, dtype=np.int64)
-    m = min(n, fit)
-    d = np.zeros(m, dtype=np.int64)
-    d[1:] = np.cumsum((seq[1:m] - seq[:m - 1]) % 128)
+    # Fit over the stored samples up to the first sequence discontinuity (a gap or a jump, where
+    # row and sequence steps differ), and only at rows of the plan's data rate (the gyro runs at
+    # its default rate until fogrig configures it).
+    steps = (seq[1:] - seq[:-1]) % 128
+    breaks = np.nonzero(steps != 1)[0]
+    m = min(n, fit, int(breaks[0]) + 1 if len(breaks) else n)
+    d = np.arange(m)
+    period = 1.0 / rate_hz
+    dt = np.diff(t_t, prepend=t_t[0] - period)
+    at_rate = np.abs(dt - period) < 0.01 * period
     best, best_score = None, None
-    for k in np.nonzero(t_seq == seq[0])[0]:
-        if k + d[-1] >= len(t_seq):
+    for k in np.nonzero((t_seq == seq[0]) & at_rate)[0]:
+        if k + m > len(t_seq):
             break
         rows = k + d
         if not np.all(t_seq[rows] == seq[:m]):
