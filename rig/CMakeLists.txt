@@ -49,3 +49,16 @@ if(FOGRIG_BUILD_FUZZERS AND CMAKE_CXX_COMPILER_ID STREQUAL "Clang")
   target_link_options(fuzz_plan_loader PRIVATE -fsanitize=fuzzer)
   set_target_properties(fuzz_plan_loader PROPERTIES RUNTIME_OUTPUT_DIRECTORY ${PROJECT_BINARY_DIR}/bin)
 endif()
+
+# analysis/: analyses of stored runs (Allan, segment metrics, calibration, refilter); the JSON is
+# what the CLI's --json prints and the monitor serves (run_analysis.hpp).
+target_sources(fogrig_rig PRIVATE
+  analysis/run_data.cpp
+  analysis/allan_run.cpp
+  analysis/segments_run.cpp
+  analysis/calibration_run.cpp
+  analysis/refilter.cpp
+  cli/run_analysis_cli.cpp
+  cli/cmd_segments.cpp
+  cli/cmd_refilter.cpp)
+target_link_libraries(fogrig_rig PUBLIC nlohmann_json::nlohmann_json)

@@ -13,7 +13,9 @@
 #include "cli.hpp"
 #include "fogrig/filters/analysis/allan.hpp"
 #include "fogrig/filters/analysis/noise_terms.hpp"
+#include "run_analysis_cli.hpp"
 #include "series_input.hpp"
+#include "store_options.hpp"
 
 namespace fogrig::cli {
 namespace {
@@ -31,6 +33,10 @@ struct AllanCmdOptions {
   std::string noise = "auto";
   std::string method = "fit";
   std::string unit = "dps";
+  // A stored run (INPUT is a run id):
+  std::string db;
+  std::string filter;
+  std::optional<std::int64_t> segment;
 };
 
 nlohmann::ordered_json terms_json(const an::NoiseTerms& t) {
@@ -49,6 +55,63 @@ std::string fmt(const std::optional<double>& v) {
   char b[32];
   std::snprintf(b, sizeof b, "%.4g", *v);
   return b;
+}
+
+// INPUT named a stored run: rig::analysis::allan_json, printed as JSON or as the file mode's
+// table.
+void run_allan_stored(const AllanCmdOptions& o, rig::store::RunId run, const CLI::App& sub) {
+  for (const char* file_only : {"--fs", "--kind", "--noise", "--unit"})
+    if (sub.count(file_only) > 0)
+      throw Failure(kExitUsage, std::string(file_only) +
+                                    " applies to files; a stored run is deg/s at its gyro rate, "
+                                    "overlapping ADEV");
+  auto store = open_store(o.db);
+  rig::analysis::AllanRunOptions ao;
+  ao.filter = o.filter;
+  ao.segment = o.segment;
+  ao.taus = o.taus;
+  ao.confidence = o.confidence;
+  ao.method = o.method;
+  nlohmann::ordered_json j;
+  with_analysis_errors([&] { j = rig::analysis::allan_json(*store, run, ao); });
+  if (!o.csv.empty()) {
+    std::unique_ptr<std::FILE, int (*)(std::FILE*)> f(std::fopen(o.csv.c_str(), "wb"),
+                                                      &std::fclose);
+    if (!f) throw Failure(kExitUsage, "cannot create '" + o.csv + "': " + std::strerror(errno));
+    std::fprintf(f.get(), "tau_s,adev,adev_lo,adev_hi,edf,noise\n");
+    for (std::size_t i = 0; i < j["tau"].size(); ++i)
+      std::fprintf(f.get(), "%.17g,%.17g,%.17g,%.17g,%.6g,%s\n", j["tau"][i].get<double>(),
+                   j["adev"][i].get<double>(), j["adev_lo"][i].get<double>(),
+                   j["adev_hi"][i].get<double>(), j["edf"][i].get<double>(),
+                   j["noise"][i].get<std::string>().c_str());
+    if (std::fflush(f.get()) != 0 || std::ferror(f.get()))
+      throw Failure(kExitFailure, "error writing '" + o.csv + "': " + std::strerror(errno));
+  }
+  if (o.json) {
+    std::printf("%s\n", j.dump().c_str());
+    return;
+  }
+  std::printf("run %lld %s%s: n=%zu fs=%g Hz, overlapping Allan deviation, %.1f %% intervals\n",
+              static_cast<long long>(run), j["signal"].get<std::string>().c_str(),
+              o.segment ? (" segment " + std::to_string(*o.segment)).c_str() : "",
+              j["n"].get<std::size_t>(), j["fs"].get<double>(), 100.0 * o.confidence);
+  std::printf("%14s %14s %14s %14s %10s %5s\n", "tau [s]", "adev", "adev_lo", "adev_hi", "edf",
+              "noise");
+  for (std::size_t i = 0; i < j["tau"].size(); ++i)
+    std::printf("%14.6g %14.6g %14.6g %14.6g %10.4g %5s\n", j["tau"][i].get<double>(),
+                j["adev"][i].get<double>(), j["adev_lo"][i].get<double>(),
+                j["adev_hi"][i].get<double>(), j["edf"][i].get<double>(),
+                j["noise"][i].get<std::string>().c_str());
+  std::printf("\nIEEE Std 952 noise terms (deg/s)             slope-line        fit\n");
+  const auto row = [&](const char* name, const char* key) {
+    std::printf("  %-38s %-16s %s\n", name, cell(j["terms_slope"][key]).c_str(),
+                cell(j["terms_fit"][key]).c_str());
+  };
+  row("Q  quantization [urad]", "Q_urad");
+  row("N  angle random walk [deg/sqrt(h)]", "N_deg_rt_h");
+  row("B  bias instability [deg/h]", "B_deg_h");
+  row("K  rate random walk [deg/h^1.5]", "K_deg_h15");
+  row("R  rate ramp [deg/h^2]", "R_deg_h2");
 }
 
 void run_allan(const AllanCmdOptions& o) {
@@ -188,8 +251,14 @@ void add_allan_command(CLI::App& app, Context&) {
   sub->add_option(
          "INPUT", o->input,
          "Rate record: CSV with a header and a column `rate` (deg/s; a column `t` [s] gives "
-         "the sample rate), or a .npy array (1-D float64/float32, deg/s)")
+         "the sample rate), or a .npy array (1-D float64/float32, deg/s); or, when no such "
+         "file exists, a stored run: N or run:N (with --db)")
       ->required();
+  add_db_option(*sub, o->db);
+  sub->add_option("--filter", o->filter,
+                  "Stored run: a filter label's values instead of the raw rate");
+  sub->add_option("--segment", o->segment,
+                  "Stored run: only this segment's dwell (segment_index, see `fogrig show`)");
   sub->add_option("--fs", o->fs_hz, "Sample rate [Hz] (needed for .npy and CSV without t)")
       ->check(CLI::PositiveNumber);
   sub->add_option(
@@ -223,7 +292,13 @@ void add_allan_command(CLI::App& app, Context&) {
       "\"terms_fit\"}.\n"
       "Exit status: 0 ok, 2 bad arguments or unreadable/malformed input (the message names the "
       "file and line).");
-  sub->callback([o] { run_allan(*o); });
+  sub->callback([o, sub] {
+    if (const auto run = run_ref_unless_file(o->input)) return run_allan_stored(*o, *run, *sub);
+    if (!o->filter.empty() || o->segment)
+      throw Failure(kExitUsage,
+                    "--filter and --segment apply to stored runs; '" + o->input + "' is a file");
+    run_allan(*o);
+  });
 }
 
 }  // namespace fogrig::cli

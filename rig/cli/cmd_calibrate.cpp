@@ -14,7 +14,9 @@
 #include "cli.hpp"
 #include "fogrig/filters/analysis/calibration.hpp"
 #include "fogrig/filters/analysis/segments.hpp"
+#include "run_analysis_cli.hpp"
 #include "series_input.hpp"
+#include "store_options.hpp"
 
 namespace fogrig::cli {
 namespace {
@@ -29,6 +31,10 @@ struct CalibrateOptions {
   std::string axis = "up";
   double full_scale_dps = 0.0;
   double stability_tau_s = 10.0;
+  // Stored runs:
+  std::string db;
+  std::string campaign;
+  bool keep_earth_rate = false;
 };
 
 struct SegmentRow {
@@ -178,6 +184,96 @@ void print_result(const an::CalibrationResult& c, const std::vector<SegmentRow>&
               o3(c.asymmetry_sigma_ppm).c_str());
 }
 
+void print_stored_run(const nlohmann::ordered_json& r) {
+  const auto& m = r["mounting"];
+  std::printf(
+      "run %lld (campaign '%s'): %zu dwells; input axis %d, polarity %+d, %s, latitude %.4g "
+      "deg\n",
+      r["run_id"].get<long long>(), r["campaign"].get<std::string>().c_str(), r["segments"].size(),
+      m["input_axis"].get<int>(), m["polarity"].get<int>(),
+      m["orientation"].get<std::string>().c_str(), m["latitude_deg"].get<double>());
+  std::printf("  %4s %10s %16s %8s %9s %14s\n", "seg", "commanded", "mean [deg/s]", "n", "dwell[s]",
+              "residual[ppmFS]");
+  for (const auto& s : r["segments"])
+    std::printf("  %4lld %10.6g %16.9g %8zu %9.2f %14s\n", s["segment_index"].get<long long>(),
+                s["commanded"].get<double>(), s["mean"].get<double>(), s["n"].get<std::size_t>(),
+                s["dwell_s"].get<double>(), cell(s["residual_ppm_fs"]).c_str());
+  std::printf("  scale factor        %.8f +- %.3g (%.3f ppm)\n", r["scale_factor"].get<double>(),
+              r["scale_factor_sigma"].get<double>(), r["scale_factor_sigma_ppm"].get<double>());
+  std::printf("  bias                %.5g +- %.3g deg/h (Earth's rate %s: %.4g deg/h)\n",
+              r["bias_deg_h"].get<double>(), r["bias_sigma_deg_h"].get<double>(),
+              r["earth_rate_removed"].get<bool>() ? "removed" : "NOT removed",
+              r["earth_rate_deg_h"].get<double>());
+  const auto& nl = r["nonlinearity"];
+  std::printf("  nonlinearity        max %s ppm FS, 1-sigma %s ppm FS; noise floor %s ppm FS\n",
+              cell(nl["max_ppm_fs"]).c_str(), cell(nl["sigma_ppm_fs"]).c_str(),
+              cell(nl["noise_ppm_fs"]).c_str());
+  std::printf("  asymmetry           %s +- %s ppm\n", cell(r["asymmetry_ppm"]).c_str(),
+              cell(r["asymmetry_sigma_ppm"]).c_str());
+  std::printf("  bias stability      %s deg/h\n", cell(r["bias_stability_deg_h"]).c_str());
+  for (const auto& s : r["skipped_segments"])
+    std::printf("  segment %lld (%s) skipped: %s\n", s["segment_index"].get<long long>(),
+                s["kind"].get<std::string>().c_str(), s["reason"].get<std::string>().c_str());
+}
+
+// Stored runs: rig::analysis::calibration_json over the runs (or a campaign's completed runs).
+void run_calibrate_stored(const CalibrateOptions& o, const CLI::App& sub) {
+  for (const char* file_only : {"--latitude", "--axis"})
+    if (sub.count(file_only) > 0)
+      throw Failure(kExitUsage, std::string(file_only) +
+                                    " applies to files; a stored run's mounting comes with it");
+  auto store = open_store(o.db);
+  std::vector<rig::store::RunId> runs;
+  nlohmann::ordered_json not_completed = nlohmann::ordered_json::array();
+  if (!o.campaign.empty()) {
+    for (const auto id : rig::analysis::campaign_runs(*store, o.campaign)) {
+      const auto info = store->run(id);
+      if (info.status == rig::store::RunStatus::completed) {
+        runs.push_back(id);
+      } else {
+        not_completed.push_back({{"run_id", id}, {"status", rig::store::to_string(info.status)}});
+      }
+    }
+    if (runs.empty())
+      throw Failure(kExitFailure, "campaign '" + o.campaign + "' has no completed run in '" + o.db +
+                                      "' (see `fogrig runs --campaign " + o.campaign + "`)");
+  }
+  for (const auto& in : o.inputs) runs.push_back(require_run_ref(in));
+  rig::analysis::CalibrationRunOptions co;
+  co.settle_s = sub.count("--settle") > 0 ? o.settle_s : 0.0;
+  co.full_scale_dps = o.full_scale_dps;
+  co.remove_earth_rate = !o.keep_earth_rate;
+  co.stability_tau_s = o.stability_tau_s;
+  nlohmann::ordered_json j;
+  with_analysis_errors([&] { j = rig::analysis::calibration_json(*store, runs, co); });
+  if (!o.campaign.empty()) {
+    j["campaign"] = o.campaign;
+    j["runs_not_completed"] = not_completed;
+  }
+  if (o.json) {
+    std::printf("%s\n", j.dump().c_str());
+    return;
+  }
+  for (const auto& r : j["runs"]) print_stored_run(r);
+  for (const auto& r : not_completed)
+    std::printf("run %lld of the campaign left out: %s\n", r["run_id"].get<long long>(),
+                r["status"].get<std::string>().c_str());
+  if (!j["repeatability"].is_null()) {
+    const auto& p = j["pooled"];
+    const auto& rep = j["repeatability"];
+    std::printf("all %zu runs together:\n", j["runs"].size());
+    std::printf("  scale factor        %.8f +- %.3g\n", p["scale_factor"].get<double>(),
+                p["scale_factor_sigma"].get<double>());
+    std::printf("  bias                %.5g +- %.3g deg/h\n", p["bias_deg_h"].get<double>(),
+                p["bias_sigma_deg_h"].get<double>());
+    std::printf(
+        "  repeatability       scale factor %.4g ppm (1-sigma), bias %.4g deg/h (1-sigma), %zu "
+        "runs\n",
+        rep["scale_factor_sigma_ppm"].get<double>(), rep["bias_sigma_deg_h"].get<double>(),
+        rep["runs"].get<std::size_t>());
+  }
+}
+
 void run_calibrate(const CalibrateOptions& o) {
   std::vector<Run> runs;
   for (const auto& in : o.inputs) runs.push_back(load_run(in, o));
@@ -259,8 +355,13 @@ void add_calibrate_command(CLI::App& app, Context&) {
       "calibrate", "Scale factor, bias, nonlinearity and asymmetry from constant-rate segments");
   sub->add_option("INPUT", o->inputs,
                   "CSV record(s) with columns t [s], rate [deg/s] (gyro output), commanded [deg/s] "
-                  "(table rate); several files: pooled fit plus run-to-run repeatability")
-      ->required();
+                  "(table rate); several files: pooled fit plus run-to-run repeatability; or, "
+                  "when no such file exists, stored runs: N or run:N (with --db)");
+  add_db_option(*sub, o->db);
+  sub->add_option("--campaign", o->campaign,
+                  "Stored runs: every completed run of this campaign (plus any RUN given)");
+  sub->add_flag("--keep-earth-rate", o->keep_earth_rate,
+                "Stored runs: do not remove Earth's rate from the bias");
   sub->add_flag("--json", o->json, "Print one JSON object instead of the table");
   sub->add_option("--settle", o->settle_s,
                   "Seconds after each command change excluded from the segment mean (default 2)")
@@ -286,7 +387,20 @@ void add_calibrate_command(CLI::App& app, Context&) {
       "with several inputs also runs [...] and repeatability {...}.\n"
       "Exit status: 0 ok, 1 too few usable segments, 2 bad arguments or unreadable/malformed "
       "input.");
-  sub->callback([o] { run_calibrate(*o); });
+  sub->callback([o, sub] {
+    std::size_t refs = 0;
+    for (const auto& in : o->inputs) refs += run_ref_unless_file(in).has_value() ? 1 : 0;
+    if (o->inputs.empty() && o->campaign.empty())
+      throw Failure(kExitUsage, "give INPUT files, RUN ids or --campaign NAME");
+    if (!o->campaign.empty() || (refs > 0 && refs == o->inputs.size()))
+      return run_calibrate_stored(*o, *sub);
+    if (refs > 0)
+      throw Failure(kExitUsage, "mixing files and run ids: give either CSV files or runs");
+    if (o->keep_earth_rate)
+      throw Failure(kExitUsage,
+                    "--keep-earth-rate applies to stored runs (files: omit --latitude)");
+    run_calibrate(*o);
+  });
 }
 
 }  // namespace fogrig::cli

@@ -17,6 +17,8 @@ void register_commands(CLI::App& app, Context& ctx) {
   add_show_command(app, ctx);
   add_export_command(app, ctx);
   add_recover_command(app, ctx);
+  add_segments_command(app, ctx);
+  add_refilter_command(app, ctx);
 }
 
 }  // namespace fogrig::cli

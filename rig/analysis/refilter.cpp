@@ -1,0 +1,136 @@
+// refilter(): the registry's filters run offline over a stored run's raw rate, stored as new
+// filtered columns. Everything is checked before the first write.
+#include <algorithm>
+#include <cctype>
+#include <memory>
+#include <set>
+
+#include "fogrig/filters/registry.hpp"
+#include "fogrig/rig/plan_loader.hpp"
+#include "run_data.hpp"
+
+namespace fogrig::rig::analysis {
+namespace {
+
+// The plans' rule (docs/plans.md, Filters): the label names a stored column.
+bool usable_label(const std::string& s) {
+  if (s.empty() || s.size() > 64) return false;
+  return std::all_of(s.begin(), s.end(), [](char c) {
+    return std::isalnum(static_cast<unsigned char>(c)) || c == '-' || c == '_' || c == '.' ||
+           c == '+';
+  });
+}
+
+}  // namespace
+
+FilterSpec parse_filter_spec(const std::string& spec) {
+  FilterSpec f;
+  const auto colon = spec.find(':');
+  f.type = spec.substr(0, colon);
+  if (f.type.empty())
+    detail::bad_request("filter spec '" + spec + "': no filter type before ':' (valid: " +
+                        filters::filter_names_list() + ")");
+  if (colon != std::string::npos) {
+    const std::string rest = spec.substr(colon + 1);
+    std::size_t pos = 0;
+    while (pos <= rest.size()) {
+      const auto comma = std::min(rest.find(',', pos), rest.size());
+      const std::string item = rest.substr(pos, comma - pos);
+      const auto eq = item.find('=');
+      if (eq == std::string::npos || eq == 0 || eq + 1 == item.size())
+        detail::bad_request("filter spec '" + spec + "': '" + item +
+                            "' is not KEY=VALUE (syntax: TYPE[:KEY=VALUE,...])");
+      const std::string key = item.substr(0, eq);
+      const std::string value = item.substr(eq + 1);
+      if (key == "label") {
+        f.label = value;
+      } else if (!f.params.emplace(key, value).second) {
+        detail::bad_request("filter spec '" + spec + "': parameter '" + key + "' given twice");
+      }
+      pos = comma + 1;
+    }
+  }
+  if (f.label.empty()) f.label = f.type;
+  return f;
+}
+
+RefilterResult refilter(store::RunStore& store, store::RunId run,
+                        const std::vector<FilterSpec>& specs, const RefilterOptions& o) {
+  const store::RunInfo info = detail::require_run(store, run);
+  const double fs = detail::run_rate_hz(info);
+  if (specs.empty())
+    detail::bad_request("no filter given (valid: " + filters::filter_names_list() + ")");
+
+  std::set<std::string> taken;
+  for (const auto& f : store.filters(run)) taken.insert(f.filter);
+  std::set<std::string> labels;
+  std::vector<std::unique_ptr<filters::Filter>> made;
+  for (const auto& s : specs) {
+    const std::string label = s.label.empty() ? s.type : s.label;
+    const std::string ctx = "filter '" + label + "'";
+    if (!filters::parse_filter_name(s.type))
+      detail::bad_request(ctx + ": unknown filter type '" + s.type +
+                          "' (valid: " + filters::filter_names_list() + ")");
+    if (!usable_label(label))
+      detail::bad_request(ctx + ": a label must be 1-64 letters, digits or - _ . +");
+    if (taken.count(label))
+      detail::bad_request(detail::run_name(run) + " already has a filter labelled '" + label +
+                          "' (give another with label=NAME)");
+    if (!labels.insert(label).second)
+      detail::bad_request("two filters labelled '" + label + "' (give one label=NAME)");
+    const auto issues = plan::check_with_registry(s, fs);
+    if (!issues.empty()) {
+      std::string msg = ctx + ":";
+      for (const auto& i : issues)
+        msg +=
+            (i.key.empty() ? std::string(" ") : " parameter '" + i.key + "': ") + i.message + ";";
+      msg.pop_back();
+      detail::bad_request(msg);
+    }
+    filters::FilterParams base;
+    base.fs_hz = fs;
+    made.push_back(filters::make_filter(s.type, s.params, base));
+  }
+
+  std::int64_t first = 0;
+  if (o.start == RefilterStart::first_dwell) {
+    bool found = false;
+    for (const auto& sg : store.segments(run))
+      if (sg.dwell_start_index && !found) {
+        first = *sg.dwell_start_index;
+        found = true;
+      }
+    if (!found) detail::unusable(detail::run_name(run) + " has no recorded dwell to start at");
+  }
+  const auto cols = store.samples(run, {first, INT64_MAX});
+  if (cols.size() == 0)
+    detail::unusable(detail::run_name(run) + " has no samples from sample_index " +
+                     std::to_string(first));
+
+  RefilterResult result;
+  const filters::Seconds dt(1.0 / fs);
+  for (std::size_t i = 0; i < specs.size(); ++i) {
+    const auto out = made[i]->run(cols.rate_dps, dt);
+    std::vector<store::FilteredValue> values;
+    values.reserve(out.size());
+    std::int64_t flagged = 0;
+    for (const auto& v : out) {
+      const bool failed = v.result == filters::UpdateResult::numerical_failure;
+      values.push_back({cols.sample_index[v.sample_index],
+                        failed ? std::numeric_limits<double>::quiet_NaN() : v.value_dps,
+                        v.flag ? 1 : 0});
+      flagged += v.flag ? 1 : 0;
+    }
+    store::FilterInfo fi;
+    fi.filter = specs[i].label.empty() ? specs[i].type : specs[i].label;
+    fi.type = specs[i].type;
+    fi.params_json = plan::params_json(specs[i]);
+    fi.source = "refilter";
+    store.add_filtered(run, fi, values);
+    result.added.push_back({fi.filter, fi.type, fi.params_json,
+                            static_cast<std::int64_t>(values.size()), first, flagged});
+  }
+  return result;
+}
+
+}  // namespace fogrig::rig::analysis

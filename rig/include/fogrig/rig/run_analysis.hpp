@@ -1,0 +1,176 @@
+#pragma once
+/// Analyses of stored runs (issue 7): Allan deviation, per-segment filter metrics, calibration
+/// and its repeatability across runs, and offline re-filtering. Each reads a run through a
+/// RunStore and returns the JSON that `fogrig allan|segments|calibrate RUN --json` prints and
+/// the monitor serves verbatim (/api/runs/{id}/allan, /segments, /calibration); the shapes are
+/// documented in docs/analysis.md ("Stored runs") and are a contract: add keys, never rename.
+///
+/// The numbers come from fogrig::filters::analysis (allan.hpp, noise_terms.hpp,
+/// calibration.hpp, segments.hpp); this layer only selects samples, builds the truth and the
+/// commanded rates from the stored segments and the run's mounting, and shapes the JSON.
+///
+/// Units: deg/s for rates, s for times, deg/h for biases, ppm for scale-factor errors. Times
+/// and sample indices are the store's (docs/schema.md).
+///
+/// Threading: the functions hold no state; they may run on any thread, each with its own
+/// RunStore or sharing one (RunStore is internally locked).
+///
+/// Errors: AnalysisError (a std::runtime_error) with a message naming what is wrong (the run,
+/// the segment, the filter) for bad input: unknown run, unknown filter label or type, a bad
+/// parameter, too few usable segments, a NaN sample. std::system_error / SQLite::Exception from
+/// the store pass through. Nothing is written by the read-only analyses; refilter() checks
+/// everything (labels, filter types, parameters) before it writes anything.
+#include <cstdint>
+#include <nlohmann/json.hpp>
+#include <optional>
+#include <span>
+#include <stdexcept>
+#include <string>
+#include <vector>
+
+#include "fogrig/rig/plan.hpp"
+#include "fogrig/rig/run_store.hpp"
+
+namespace fogrig::rig::analysis {
+
+/// Bad input to an analysis of a stored run. `kind()` says which, for exit codes and HTTP
+/// statuses: usage errors (unknown run / filter / segment, bad option) are `bad_request`, data
+/// that cannot give the result (too few segments, NaN samples) is `unusable_data`.
+class AnalysisError : public std::runtime_error {
+ public:
+  enum class Kind : std::uint8_t { bad_request, unusable_data };
+  AnalysisError(Kind kind, const std::string& message) : std::runtime_error(message), kind_(kind) {}
+  [[nodiscard]] Kind kind() const noexcept { return kind_; }
+
+ private:
+  Kind kind_;
+};
+
+/// How the gyro is mounted, as recorded with the run (runs.devices_json "mounting"; if absent,
+/// the plan text is parsed; if that fails too, the defaults: axis 1, polarity +1, up, 0 deg).
+[[nodiscard]] plan::Mounting run_mounting(store::RunStore& store, store::RunId run);
+
+/// Parses a run reference: "12" or "run:12". Empty when `text` is neither.
+[[nodiscard]] std::optional<store::RunId> parse_run_ref(const std::string& text);
+
+// ---- Allan deviation ------------------------------------------------------------------------
+
+struct AllanRunOptions {
+  std::string filter;                      ///< "" = the raw rate; else a filter label
+  std::optional<std::int64_t> segment;     ///< segment_index: only its dwell; empty = the run
+  std::string taus = "octave";             ///< filters::analysis::parse_tau_set() syntax
+  double confidence = 0.6826894921370859;  ///< two-sided, of adev_lo/adev_hi
+  std::string method = "fit";              ///< "fit" or "slope": which terms are "terms"
+};
+
+/// Allan deviation (overlapping) of one run's rate (raw or one filter's values, the whole run or
+/// one segment's dwell), its 1-sigma-type confidence bounds, the IEEE Std 952 noise terms by
+/// both methods, and the fitted lines (adev = coefficient * tau^slope) a log-log plot draws.
+/// Throws AnalysisError: unknown run/filter/segment, a bad tau set, fewer than 3 samples, a
+/// NaN sample (naming its sample_index).
+[[nodiscard]] nlohmann::ordered_json allan_json(store::RunStore& store, store::RunId run,
+                                                const AllanRunOptions& options = {});
+
+// ---- per-segment metrics --------------------------------------------------------------------
+
+/// What the filters are compared with (docs/analysis.md, "Truth").
+enum class TruthModel : std::uint8_t {
+  /// SF * (polarity * r(t) + Earth's rate) + bias, with SF and bias from this run's own
+  /// calibration (raw dwell means): the gyro's ideal noiseless output, what a filter of the
+  /// raw rate can converge to. Falls back to `nominal` when the run cannot be calibrated.
+  calibrated,
+  /// polarity * r(t) + Earth's rate (SF = 1, bias = 0).
+  nominal,
+  /// polarity * r(t): the table rate about the input axis alone.
+  commanded,
+};
+[[nodiscard]] const char* to_string(TruthModel m) noexcept;
+[[nodiscard]] std::optional<TruthModel> parse_truth_model(const std::string& s) noexcept;
+
+struct SegmentsRunOptions {
+  TruthModel truth = TruthModel::calibrated;
+  /// r(t) ramps from the previous commanded rate at the step's acceleration (from the stored
+  /// plan) starting at the segment's settle_start_index; false: a step at settle_start_index.
+  bool ramp = true;
+  std::vector<std::string> filters;  ///< labels; empty = every filter of the run
+  bool include_raw = true;           ///< also evaluate the raw rate ("raw")
+  double guard_s = 2.0;              ///< §10 T_guard
+  double pre_s = 0.5;                ///< §10 T_pre
+  double startup_s = 20.0;           ///< §10: skipped in the first segment for eps_abs
+};
+
+/// Per segment x per series (raw and every filter) RMSE_full, RMSE_steady and T_conv
+/// (ALGORITHMS.md §10, filters::analysis::segment_metrics()) against the truth over the
+/// segments with a constant commanded input-axis rate (rate, rest, dwell, wait). A segment runs
+/// from its settle_start_index to the next segment's (the last: to its dwell end). Evaluation
+/// starts at the first sample every compared series has a value. Throws AnalysisError: unknown
+/// run or filter label, no evaluable segment.
+[[nodiscard]] nlohmann::ordered_json segments_json(store::RunStore& store, store::RunId run,
+                                                   const SegmentsRunOptions& options = {});
+
+// ---- calibration ----------------------------------------------------------------------------
+
+struct CalibrationRunOptions {
+  double settle_s = 0.0;          ///< also skipped at the start of each dwell [s]
+  double full_scale_dps = 0.0;    ///< 0: the largest |commanded| of the segments
+  bool remove_earth_rate = true;  ///< remove Earth's rate (mounting orientation and latitude)
+  double stability_tau_s = 10.0;  ///< bias stability averaging time (zero-rate dwells)
+};
+
+/// IEEE Std 952 rate-test calibration of each run from its dwells (segments of kind rate, rest
+/// or dwell with a recorded dwell; the commanded input is polarity * input_axis_rate_dps), the
+/// mean raw rate per dwell, filters::analysis::calibrate(): scale factor, bias with Earth's rate
+/// removed, nonlinearity, asymmetry, per-point residuals [ppm FS and deg/s], bias stability.
+/// With several runs also a pooled fit and the repeatability (scale factor ppm, bias deg/h,
+/// 1-sigma across the runs). Throws AnalysisError: no runs, an unknown run, a run with fewer
+/// than 3 usable dwells or only one distinct rate (naming the run).
+[[nodiscard]] nlohmann::ordered_json calibration_json(store::RunStore& store,
+                                                      std::span<const store::RunId> runs,
+                                                      const CalibrationRunOptions& options = {});
+
+/// The runs of a campaign (runs.campaign), in run-id order, whatever their status.
+[[nodiscard]] std::vector<store::RunId> campaign_runs(store::RunStore& store,
+                                                      const std::string& campaign);
+
+// ---- offline re-filtering -------------------------------------------------------------------
+
+/// A filter to run: registry type, parameters as text, label (default: the type). The same as a
+/// plan's [[filters]] entry.
+using FilterSpec = plan::FilterSpec;
+
+/// Parses "TYPE[:KEY=VALUE[,KEY=VALUE...]]", e.g. "ckf" or
+/// "dfakf:model=dynamic,ar_fit_samples=1000"; the key `label` names the stored column
+/// (default: TYPE). Throws AnalysisError (bad_request) for a malformed spec; types and
+/// parameters are checked by refilter().
+[[nodiscard]] FilterSpec parse_filter_spec(const std::string& spec);
+
+/// Which samples the filters see.
+enum class RefilterStart : std::uint8_t {
+  first_dwell,  ///< from the first sample of the first recorded dwell (the plans' default)
+  run,          ///< from the run's first sample
+};
+
+struct RefilterOptions {
+  RefilterStart start = RefilterStart::first_dwell;
+};
+
+struct RefilterResult {
+  struct Added {
+    std::string label;
+    std::string type;
+    std::string params_json;
+    std::int64_t rows = 0;
+    std::int64_t first_sample_index = 0;
+    std::int64_t flagged = 0;  ///< detector flags set
+  };
+  std::vector<Added> added;
+};
+
+/// Runs each filter offline (Filter::run over the stored raw rate, one value per stored sample,
+/// fs_hz = the run's gyro rate unless given) and stores it with add_filtered() under its label,
+/// source "refilter". Checks every spec first (type, parameters, label unique in the run and
+/// among the specs) and writes nothing if one is bad: AnalysisError (bad_request) naming it.
+RefilterResult refilter(store::RunStore& store, store::RunId run,
+                        const std::vector<FilterSpec>& specs, const RefilterOptions& options = {});
+
+}  // namespace fogrig::rig::analysis
