@@ -3,6 +3,7 @@
 #include <algorithm>
 #include <cmath>
 #include <limits>
+#include <span>
 #include <stdexcept>
 
 #include "fogrig/filters/analysis/segments.hpp"
@@ -185,13 +186,21 @@ nlohmann::ordered_json segments_json(store::RunStore& store, store::RunId run,
     detail::unusable(detail::run_name(run) +
                      " has no constant-rate segment where every series has values");
 
+  // segment_metrics() smooths with prefix sums over the whole arrays: a NaN before the start
+  // would poison every later T_conv, so the arrays handed over begin at the start.
+  const std::span<const double> truth_eval(truth.data() + start, n - start);
+  for (auto& b : bounds) {
+    b.begin -= start;
+    b.end -= start;
+  }
   std::vector<an::NamedSeries> series;
-  for (std::size_t i = 0; i < names.size(); ++i) series.push_back({names[i], values[i]});
+  for (std::size_t i = 0; i < names.size(); ++i)
+    series.push_back({names[i], std::span<const double>(values[i].data() + start, n - start)});
   an::SegmentMetricOptions mo;
   mo.guard_s = o.guard_s;
   mo.pre_s = o.pre_s;
   mo.startup_s = o.startup_s;
-  const auto res = an::segment_metrics(truth, series, bounds, fs, mo);
+  const auto res = an::segment_metrics(truth_eval, series, bounds, fs, mo);
 
   nlohmann::ordered_json j;
   j["run_id"] = run;
@@ -212,8 +221,9 @@ nlohmann::ordered_json segments_json(store::RunStore& store, store::RunId run,
     sj["label"] = sp.seg->label;
     sj["commanded_dps"] = bounds[s].commanded_dps;
     sj["truth_dps"] = sf * (bounds[s].commanded_dps + earth_dps) + bias_dps;
-    sj["first_sample_index"] = first + static_cast<std::int64_t>(bounds[s].begin);
-    sj["end_sample_index"] = first + static_cast<std::int64_t>(bounds[s].end);
+    const auto offset = first + static_cast<std::int64_t>(start);
+    sj["first_sample_index"] = offset + static_cast<std::int64_t>(bounds[s].begin);
+    sj["end_sample_index"] = offset + static_cast<std::int64_t>(bounds[s].end);
     sj["duration_s"] = static_cast<double>(bounds[s].end - bounds[s].begin) / fs;
     sj["step_dps"] = res.per_filter.front()[s].step_dps;
     nlohmann::ordered_json m;

@@ -57,15 +57,16 @@ TEST(CliRunAnalysis, CalibrateARunRecoversTheSimulatedGyro) {
 
 TEST(CliRunAnalysis, CalibrateACampaignGivesTheRepeatability) {
   DemoDb d;
-  d.add(8, 1.00102, 0.011);
-  d.add(9, 1.00098, 0.009);
+  d.add(8, 1.0012, 0.012);
+  d.add(9, 1.0008, 0.008);
   const auto j =
       json_of(run({bin("fogrig"), "calibrate", "--campaign", "demo", "--db", d.db, "--json"}));
   EXPECT_EQ(j["run_ids"], (nlohmann::json{1, 2, 3}));
   EXPECT_EQ(j["repeatability"]["runs"], 3);
-  // Simulated: SF 1.001 +- 20 ppm, bias 36 +- 3.6 deg/h (sample std of the three values).
-  EXPECT_NEAR(j["repeatability"]["scale_factor_sigma_ppm"].get<double>(), 20.0, 12.0);
-  EXPECT_NEAR(j["repeatability"]["bias_sigma_deg_h"].get<double>(), 3.6, 3.0);
+  // Simulated: SF 1.001 +- 200 ppm, bias 36 +- 7.2 deg/h (sample std of the three values);
+  // each run's estimate is good to ~17 ppm and ~1.7 deg/h, so about 2 sigma of those.
+  EXPECT_NEAR(j["repeatability"]["scale_factor_sigma_ppm"].get<double>(), 199.8, 35.0);
+  EXPECT_NEAR(j["repeatability"]["bias_sigma_deg_h"].get<double>(), 7.2, 3.5);
   const auto t = run({bin("fogrig"), "calibrate", "--campaign", "demo", "--db", d.db});
   EXPECT_NE(t.out.find("repeatability       scale factor"), std::string::npos) << t.out;
   const auto none = run({bin("fogrig"), "calibrate", "--campaign", "nope", "--db", d.db});

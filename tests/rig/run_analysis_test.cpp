@@ -167,7 +167,7 @@ TEST(RunAnalysis, RepeatabilityAcrossACampaign) {
   store::RunStore s(":memory:");
   std::vector<store::RunId> ids;
   for (unsigned seed = 1; seed <= 3; ++seed)
-    ids.push_back(make_run(s, ladder(), {1.0002 + 20e-6 * seed, 0.002 * seed, 0.01, seed}).run);
+    ids.push_back(make_run(s, ladder(), {1.0002 + 100e-6 * seed, 0.002 * seed, 0.01, seed}).run);
   make_run(s, ladder(), {1.0, 0.0, 0.01, 9}, "other");
   EXPECT_EQ(ra::campaign_runs(s, "c1"), ids);
   EXPECT_TRUE(ra::campaign_runs(s, "nope").empty());
@@ -189,9 +189,10 @@ TEST(RunAnalysis, RepeatabilityAcrossACampaign) {
   EXPECT_NEAR(rep["scale_factor_sigma_ppm"].get<double>(), sd(sf).second / sd(sf).first * 1e6,
               1e-6);
   EXPECT_NEAR(rep["bias_sigma_deg_h"].get<double>(), sd(b).second, 1e-9);
-  // Simulated spread: SF 20 ppm steps (sigma 20 ppm), bias 7.2 deg/h steps (sigma 7.2 deg/h).
-  EXPECT_NEAR(rep["scale_factor_sigma_ppm"].get<double>(), 20.0, 3.0);
-  EXPECT_NEAR(rep["bias_sigma_deg_h"].get<double>(), 7.2, 1.0);
+  // Simulated spread: SF in 100 ppm steps (sigma 100 ppm), bias in 7.2 deg/h steps (sigma
+  // 7.2 deg/h); each run's own estimate is good to ~3 ppm and ~0.5 deg/h (about 3 sigma here).
+  EXPECT_NEAR(rep["scale_factor_sigma_ppm"].get<double>(), 100.0, 8.0);
+  EXPECT_NEAR(rep["bias_sigma_deg_h"].get<double>(), 7.2, 1.5);
   EXPECT_EQ(j["pooled"]["segments"].size(), 30u);
   EXPECT_TRUE(j["pooled"]["same_mounting"].get<bool>());
 }
@@ -250,7 +251,9 @@ TEST(RunAnalysis, SegmentMetricsEqualTheLibraryOnTheSameData) {
       EXPECT_DOUBLE_EQ(x["rmse_full"].get<double>(), y.rmse_full) << k << " " << series[f].name;
       EXPECT_DOUBLE_EQ(x["rmse_steady"].get<double>(), y.rmse_steady);
       EXPECT_EQ(x["t_conv_s"].is_null(), !y.t_conv_s.has_value());
-      if (y.t_conv_s) EXPECT_DOUBLE_EQ(x["t_conv_s"].get<double>(), *y.t_conv_s);
+      if (y.t_conv_s) {
+        EXPECT_DOUBLE_EQ(x["t_conv_s"].get<double>(), *y.t_conv_s);
+      }
     }
   }
   // Against the commanded rate the raw steady error holds the bias and the scale-factor error:
@@ -307,10 +310,43 @@ TEST(RunAnalysis, RefilterStoresWhatAnOfflineRunOfTheFilterGives) {
   ASSERT_EQ(filters.size(), 3u);
   EXPECT_EQ(filters[1].source, "refilter");
   EXPECT_EQ(filters[1].params_json, R"({"q_process_dps2":"1e-5"})");
-  // The new column is evaluated by segments like a live one.
+  // The new column starts at the first dwell: segments evaluates from there, equal to
+  // segment_metrics() on the arrays from there (a NaN before would poison its prefix sums).
   ra::SegmentsRunOptions so;
   so.filters = {"ckf-q5"};
-  EXPECT_EQ(ra::segments_json(s, m.run, so)["series"], (nlohmann::ordered_json{"raw", "ckf-q5"}));
+  so.truth = ra::TruthModel::commanded;
+  so.startup_s = 2.0;
+  const auto j = ra::segments_json(s, m.run, so);
+  EXPECT_EQ(j["series"], (nlohmann::ordered_json{"raw", "ckf-q5"}));
+  EXPECT_EQ(j["evaluation_start_sample_index"], m.first_dwell);
+  const auto from = static_cast<std::size_t>(m.first_dwell);
+  const std::vector<double> truth(m.table_dps.begin() + m.first_dwell, m.table_dps.end());
+  std::vector<double> ckf;
+  for (const auto& v : expect) ckf.push_back(v.value_dps);
+  std::vector<an::SegmentBounds> bounds;
+  std::size_t b = 0;
+  for (const auto& st : ladder()) {
+    const auto n = static_cast<std::size_t>(std::lround((st.settle_s + st.dwell_s) * kFs));
+    if (b + n > from) bounds.push_back({std::max(b, from) - from, b + n - from, st.rate_dps});
+    b += n;
+  }
+  const an::NamedSeries series[] = {{"raw", fed}, {"ckf-q5", ckf}};
+  an::SegmentMetricOptions mo;
+  mo.startup_s = 2.0;
+  const auto ref = an::segment_metrics(truth, series, bounds, kFs, mo);
+  ASSERT_EQ(j["segments"].size(), bounds.size());
+  int converged = 0;
+  for (std::size_t k = 0; k < bounds.size(); ++k) {
+    const auto& x = j["segments"][k]["metrics"]["ckf-q5"];
+    const auto& y = ref.per_filter[1][k];
+    EXPECT_DOUBLE_EQ(x["rmse_full"].get<double>(), y.rmse_full);
+    ASSERT_EQ(x["t_conv_s"].is_null(), !y.t_conv_s.has_value()) << k;
+    if (y.t_conv_s) {
+      EXPECT_DOUBLE_EQ(x["t_conv_s"].get<double>(), *y.t_conv_s);
+      ++converged;
+    }
+  }
+  EXPECT_GT(converged, 0);
 }
 
 TEST(RunAnalysis, RefilterChecksEverythingBeforeWriting) {
