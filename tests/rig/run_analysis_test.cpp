@@ -155,12 +155,16 @@ TEST(RunAnalysis, CalibrationRecoversScaleFactorAndBiasWithEarthRateRemoved) {
   EXPECT_EQ(r["segments"][1]["commanded"].get<double>(), 10.0);
   EXPECT_TRUE(j["pooled"].is_null());
 
-  // Not removing Earth's rate leaves it in the bias (SF * 10.6 deg/h).
+  // Not removing Earth's rate leaves it in the bias: SF * 10.6 deg/h (calibration.hpp takes
+  // 15.041 deg/h, the plan's constant is 15.041067: 3e-5 deg/h apart here).
   ra::CalibrationRunOptions keep;
   keep.remove_earth_rate = false;
   const auto k = ra::calibration_json(s, ids, keep)["runs"][0];
+  EXPECT_FALSE(k["earth_rate_removed"].get<bool>());
   EXPECT_NEAR(k["bias_deg_h"].get<double>() - r["bias_deg_h"].get<double>(),
-              g.scale_factor * earth_dps() * 3600.0, 1e-6);
+              r["scale_factor"].get<double>() * r["earth_rate_deg_h"].get<double>(), 1e-9);
+  EXPECT_NEAR(k["bias_deg_h"].get<double>(), (g.bias_dps + g.scale_factor * earth_dps()) * 3600.0,
+              2.0);
 }
 
 TEST(RunAnalysis, RepeatabilityAcrossACampaign) {
@@ -285,10 +289,10 @@ TEST(RunAnalysis, SegmentsRefusesUnknownFilter) {
 TEST(RunAnalysis, RefilterStoresWhatAnOfflineRunOfTheFilterGives) {
   store::RunStore s(":memory:");
   const Made m = make_run(s, ladder(), {1.0001, 0.01, 0.03, 2});
-  const auto spec = ra::parse_filter_spec("ckf:label=ckf-q5,q_process_dps2=1e-5");
+  const auto spec = ra::parse_filter_spec("ckf:label=ckf-q5,process_noise_dps2=1e-5");
   EXPECT_EQ(spec.type, "ckf");
   EXPECT_EQ(spec.label, "ckf-q5");
-  EXPECT_EQ(spec.params.at("q_process_dps2"), "1e-5");
+  EXPECT_EQ(spec.params.at("process_noise_dps2"), "1e-5");
   const auto res =
       ra::refilter(s, m.run, {spec, ra::parse_filter_spec("dfakf:ar_fit_samples=500")});
   ASSERT_EQ(res.added.size(), 2u);
@@ -298,7 +302,7 @@ TEST(RunAnalysis, RefilterStoresWhatAnOfflineRunOfTheFilterGives) {
   const std::vector<double> fed(m.rate_dps.begin() + m.first_dwell, m.rate_dps.end());
   fogrig::filters::FilterParams base;
   base.fs_hz = kFs;
-  const auto f = fogrig::filters::make_filter("ckf", {{"q_process_dps2", "1e-5"}}, base);
+  const auto f = fogrig::filters::make_filter("ckf", {{"process_noise_dps2", "1e-5"}}, base);
   const auto expect = f->run(fed, fogrig::filters::Seconds(1.0 / kFs));
   const auto got = s.filtered(m.run, "ckf-q5");
   ASSERT_EQ(got.size(), expect.size());
@@ -309,7 +313,7 @@ TEST(RunAnalysis, RefilterStoresWhatAnOfflineRunOfTheFilterGives) {
   const auto filters = s.filters(m.run);
   ASSERT_EQ(filters.size(), 3u);
   EXPECT_EQ(filters[1].source, "refilter");
-  EXPECT_EQ(filters[1].params_json, R"({"q_process_dps2":"1e-5"})");
+  EXPECT_EQ(filters[1].params_json, R"({"process_noise_dps2":"1e-5"})");
   // The new column starts at the first dwell: segments evaluates from there, equal to
   // segment_metrics() on the arrays from there (a NaN before would poison its prefix sums).
   ra::SegmentsRunOptions so;
