@@ -14,14 +14,6 @@ namespace {
 namespace an = filters::analysis;
 using detail::opt;
 
-nlohmann::ordered_json terms_json(const an::NoiseTerms& t) {
-  return {{"Q_urad", opt(t.q_urad)},
-          {"N_deg_rt_h", opt(t.n_deg_rt_h)},
-          {"B_deg_h", opt(t.b_deg_h)},
-          {"K_deg_h15", opt(t.k_deg_h15)},
-          {"R_deg_h2", opt(t.r_deg_h2)}};
-}
-
 // Each present term as the line adev(tau) = coefficient * tau^slope [deg/s, tau in s], from its
 // AVAR model (noise_terms.hpp) converted back from the report units.
 nlohmann::ordered_json lines_json(const an::NoiseTerms& t) {
@@ -43,6 +35,39 @@ nlohmann::ordered_json lines_json(const an::NoiseTerms& t) {
 }
 
 }  // namespace
+
+nlohmann::ordered_json noise_terms_json(const an::NoiseTerms& t) {
+  return {{"Q_urad", opt(t.q_urad)},
+          {"N_deg_rt_h", opt(t.n_deg_rt_h)},
+          {"B_deg_h", opt(t.b_deg_h)},
+          {"K_deg_h15", opt(t.k_deg_h15)},
+          {"R_deg_h2", opt(t.r_deg_h2)}};
+}
+
+nlohmann::ordered_json allan_curve_json(std::span<const an::AllanPoint> points, bool noise_forced) {
+  // Arrays first: ordered_json keeps members in a vector, a reference into it would dangle.
+  nlohmann::ordered_json tau, adev, lo, hi, mm, edf, noise, identified;
+  for (const auto& p : points) {
+    tau.push_back(p.tau_s);
+    adev.push_back(p.adev);
+    lo.push_back(p.adev_lo);
+    hi.push_back(p.adev_hi);
+    mm.push_back(p.m);
+    edf.push_back(p.edf);
+    noise.push_back(an::noise_name(p.noise));
+    identified.push_back(p.noise_from_acf || noise_forced);
+  }
+  nlohmann::ordered_json j;
+  j["tau"] = std::move(tau);
+  j["adev"] = std::move(adev);
+  j["adev_lo"] = std::move(lo);
+  j["adev_hi"] = std::move(hi);
+  j["m"] = std::move(mm);
+  j["edf"] = std::move(edf);
+  j["noise"] = std::move(noise);
+  j["noise_identified"] = std::move(identified);
+  return j;
+}
 
 nlohmann::ordered_json allan_json(store::RunStore& store, store::RunId run,
                                   const AllanRunOptions& o) {
@@ -122,26 +147,11 @@ nlohmann::ordered_json allan_json(store::RunStore& store, store::RunId run,
   j["unit"] = "deg/s";
   j["kind"] = "overlapping";
   j["confidence"] = o.confidence;
-  // Arrays first: ordered_json keeps members in a vector, a reference into it would dangle.
-  nlohmann::ordered_json tau, adev, lo, hi, edf, noise;
-  for (const auto& p : pts) {
-    tau.push_back(p.tau_s);
-    adev.push_back(p.adev);
-    lo.push_back(p.adev_lo);
-    hi.push_back(p.adev_hi);
-    edf.push_back(p.edf);
-    noise.push_back(an::noise_name(p.noise));
-  }
-  j["tau"] = std::move(tau);
-  j["adev"] = std::move(adev);
-  j["adev_lo"] = std::move(lo);
-  j["adev_hi"] = std::move(hi);
-  j["edf"] = std::move(edf);
-  j["noise"] = std::move(noise);
+  j.update(allan_curve_json(pts));
   j["method"] = o.method;
-  j["terms"] = terms_json(chosen);
-  j["terms_slope"] = terms_json(slope);
-  j["terms_fit"] = terms_json(fit);
+  j["terms"] = noise_terms_json(chosen);
+  j["terms_slope"] = noise_terms_json(slope);
+  j["terms_fit"] = noise_terms_json(fit);
   j["lines"] = lines_json(chosen);
   return j;
 }

@@ -135,26 +135,7 @@ RunCal load_run(store::RunStore& store, store::RunId run, const CalibrationRunOp
 nlohmann::ordered_json result_json(const an::CalibrationResult& c,
                                    const std::vector<const Dwell*>& dwells,
                                    const std::vector<store::RunId>& dwell_runs, bool earth) {
-  nlohmann::ordered_json j;
-  j["scale_factor"] = c.scale_factor;
-  j["scale_factor_sigma"] = c.scale_factor_sigma;
-  j["scale_factor_sigma_ppm"] = c.scale_factor_sigma / std::abs(c.scale_factor) * 1e6;
-  j["bias_deg_h"] = c.bias_deg_h;
-  j["bias_sigma_deg_h"] = c.bias_sigma_deg_h;
-  j["earth_rate_deg_h"] = c.earth_rate_deg_h;
-  j["earth_rate_removed"] = earth;
-  j["nonlinearity_ppm"] = c.nonlinearity_max_ppm_fs;
-  j["nonlinearity"] = {{"max_ppm_fs", c.nonlinearity_max_ppm_fs},
-                       {"sigma_ppm_fs", c.nonlinearity_1sigma_ppm_fs},
-                       {"max_ppm_input", opt(c.nonlinearity_max_ppm_input)},
-                       {"sigma_ppm_input", opt(c.nonlinearity_1sigma_ppm_input)},
-                       {"noise_ppm_fs", opt(c.nonlinearity_noise_ppm_fs)}};
-  j["asymmetry_ppm"] = opt(c.asymmetry_ppm);
-  j["asymmetry_sigma_ppm"] = opt(c.asymmetry_sigma_ppm);
-  j["scale_factor_positive"] = opt(c.scale_factor_positive);
-  j["scale_factor_negative"] = opt(c.scale_factor_negative);
-  j["full_scale_dps"] = c.full_scale_dps;
-  j["residual_sigma_dps"] = c.residual_sigma_dps;
+  nlohmann::ordered_json j = calibration_summary_json(c, earth);
   const double fs_out = std::abs(c.scale_factor) * c.full_scale_dps;
   nlohmann::ordered_json points = nlohmann::ordered_json::array();
   for (std::size_t i = 0; i < dwells.size(); ++i) {
@@ -189,6 +170,31 @@ nlohmann::ordered_json mounting_json(const plan::Mounting& m) {
 }
 
 }  // namespace
+
+nlohmann::ordered_json calibration_summary_json(const an::CalibrationResult& c,
+                                                bool earth_rate_removed) {
+  nlohmann::ordered_json j;
+  j["scale_factor"] = c.scale_factor;
+  j["scale_factor_sigma"] = c.scale_factor_sigma;
+  j["scale_factor_sigma_ppm"] = c.scale_factor_sigma / std::abs(c.scale_factor) * 1e6;
+  j["bias_deg_h"] = c.bias_deg_h;
+  j["bias_sigma_deg_h"] = c.bias_sigma_deg_h;
+  j["earth_rate_deg_h"] = c.earth_rate_deg_h;
+  j["earth_rate_removed"] = earth_rate_removed;
+  j["nonlinearity_ppm"] = c.nonlinearity_max_ppm_fs;
+  j["nonlinearity"] = {{"max_ppm_fs", c.nonlinearity_max_ppm_fs},
+                       {"sigma_ppm_fs", c.nonlinearity_1sigma_ppm_fs},
+                       {"max_ppm_input", opt(c.nonlinearity_max_ppm_input)},
+                       {"sigma_ppm_input", opt(c.nonlinearity_1sigma_ppm_input)},
+                       {"noise_ppm_fs", opt(c.nonlinearity_noise_ppm_fs)}};
+  j["asymmetry_ppm"] = opt(c.asymmetry_ppm);
+  j["asymmetry_sigma_ppm"] = opt(c.asymmetry_sigma_ppm);
+  j["scale_factor_positive"] = opt(c.scale_factor_positive);
+  j["scale_factor_negative"] = opt(c.scale_factor_negative);
+  j["full_scale_dps"] = c.full_scale_dps;
+  j["residual_sigma_dps"] = c.residual_sigma_dps;
+  return j;
+}
 
 nlohmann::ordered_json calibration_json(store::RunStore& store, std::span<const store::RunId> runs,
                                         const CalibrationRunOptions& o) {

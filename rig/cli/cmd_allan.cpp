@@ -39,17 +39,6 @@ struct AllanCmdOptions {
   std::optional<std::int64_t> segment;
 };
 
-nlohmann::ordered_json terms_json(const an::NoiseTerms& t) {
-  const auto v = [](const std::optional<double>& x) {
-    return x ? nlohmann::ordered_json(*x) : nlohmann::ordered_json(nullptr);
-  };
-  return {{"Q_urad", v(t.q_urad)},
-          {"N_deg_rt_h", v(t.n_deg_rt_h)},
-          {"B_deg_h", v(t.b_deg_h)},
-          {"K_deg_h15", v(t.k_deg_h15)},
-          {"R_deg_h2", v(t.r_deg_h2)}};
-}
-
 std::string fmt(const std::optional<double>& v) {
   if (!v) return "-";
   char b[32];
@@ -186,31 +175,11 @@ void run_allan(const AllanCmdOptions& o) {
     j["fs"] = fs;
     j["kind"] = o.kind;
     j["confidence"] = o.confidence;
-    // Arrays filled first: ordered_json keeps its members in a vector, so a reference to one
-    // member dies when the next is added.
-    nlohmann::ordered_json tau, adev, lo, hi, edf, noise, mm, identified;
-    for (const auto& p : pts) {
-      tau.push_back(p.tau_s);
-      adev.push_back(p.adev);
-      lo.push_back(p.adev_lo);
-      hi.push_back(p.adev_hi);
-      edf.push_back(p.edf);
-      noise.push_back(an::noise_name(p.noise));
-      mm.push_back(p.m);
-      identified.push_back(p.noise_from_acf || ao.noise.has_value());
-    }
-    j["tau"] = std::move(tau);
-    j["adev"] = std::move(adev);
-    j["adev_lo"] = std::move(lo);
-    j["adev_hi"] = std::move(hi);
-    j["m"] = std::move(mm);
-    j["edf"] = std::move(edf);
-    j["noise"] = std::move(noise);
-    j["noise_identified"] = std::move(identified);
+    j.update(rig::analysis::allan_curve_json(pts, ao.noise.has_value()));
     j["method"] = o.method;
-    j["terms"] = terms_json(chosen);
-    j["terms_slope"] = terms_json(slope);
-    j["terms_fit"] = terms_json(fit);
+    j["terms"] = rig::analysis::noise_terms_json(chosen);
+    j["terms_slope"] = rig::analysis::noise_terms_json(slope);
+    j["terms_fit"] = rig::analysis::noise_terms_json(fit);
     std::printf("%s\n", j.dump().c_str());
     return;
   }

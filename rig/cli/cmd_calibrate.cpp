@@ -118,26 +118,7 @@ nlohmann::ordered_json opt(const std::optional<double>& v) {
 
 nlohmann::ordered_json result_json(const an::CalibrationResult& c,
                                    const std::vector<SegmentRow>& rows, const CalibrateOptions& o) {
-  nlohmann::ordered_json j;
-  j["scale_factor"] = c.scale_factor;
-  j["scale_factor_sigma"] = c.scale_factor_sigma;
-  j["scale_factor_sigma_ppm"] = c.scale_factor_sigma / std::abs(c.scale_factor) * 1e6;
-  j["bias_deg_h"] = c.bias_deg_h;
-  j["bias_sigma_deg_h"] = c.bias_sigma_deg_h;
-  j["earth_rate_deg_h"] = c.earth_rate_deg_h;
-  j["earth_rate_removed"] = o.latitude_deg.has_value();
-  j["nonlinearity_ppm"] = c.nonlinearity_max_ppm_fs;
-  j["nonlinearity"] = {{"max_ppm_fs", c.nonlinearity_max_ppm_fs},
-                       {"sigma_ppm_fs", c.nonlinearity_1sigma_ppm_fs},
-                       {"max_ppm_input", opt(c.nonlinearity_max_ppm_input)},
-                       {"sigma_ppm_input", opt(c.nonlinearity_1sigma_ppm_input)},
-                       {"noise_ppm_fs", opt(c.nonlinearity_noise_ppm_fs)}};
-  j["asymmetry_ppm"] = opt(c.asymmetry_ppm);
-  j["asymmetry_sigma_ppm"] = opt(c.asymmetry_sigma_ppm);
-  j["scale_factor_positive"] = opt(c.scale_factor_positive);
-  j["scale_factor_negative"] = opt(c.scale_factor_negative);
-  j["full_scale_dps"] = c.full_scale_dps;
-  j["residual_sigma_dps"] = c.residual_sigma_dps;
+  nlohmann::ordered_json j = rig::analysis::calibration_summary_json(c, o.latitude_deg.has_value());
   nlohmann::ordered_json segs = nlohmann::ordered_json::array();
   for (std::size_t i = 0; i < rows.size(); ++i) {
     const auto& s = rows[i].seg;

@@ -28,6 +28,9 @@
 #include <string>
 #include <vector>
 
+#include "fogrig/filters/analysis/allan.hpp"
+#include "fogrig/filters/analysis/calibration.hpp"
+#include "fogrig/filters/analysis/noise_terms.hpp"
 #include "fogrig/rig/plan.hpp"
 #include "fogrig/rig/run_store.hpp"
 
@@ -172,5 +175,22 @@ struct RefilterResult {
 /// among the specs) and writes nothing if one is bad: AnalysisError (bad_request) naming it.
 RefilterResult refilter(store::RunStore& store, store::RunId run,
                         const std::vector<FilterSpec>& specs, const RefilterOptions& options = {});
+
+// ---- JSON pieces shared with the file-based commands (`fogrig allan|calibrate FILE`) ----------
+
+/// {"Q_urad", "N_deg_rt_h", "B_deg_h", "K_deg_h15", "R_deg_h2"}, null where a term is absent.
+[[nodiscard]] nlohmann::ordered_json noise_terms_json(const filters::analysis::NoiseTerms& t);
+
+/// The arrays of a curve: "tau", "adev", "adev_lo", "adev_hi", "m", "edf", "noise",
+/// "noise_identified" (the point's noise type came from the lag-1 autocorrelation, or was
+/// forced: `noise_forced`).
+[[nodiscard]] nlohmann::ordered_json allan_curve_json(
+    std::span<const filters::analysis::AllanPoint> points, bool noise_forced = false);
+
+/// The summary of a calibration (scale_factor, its sigmas, bias_deg_h, earth_rate_deg_h,
+/// earth_rate_removed, nonlinearity_ppm, nonlinearity {...}, asymmetry_ppm, ...,
+/// residual_sigma_dps), without the per-segment points.
+[[nodiscard]] nlohmann::ordered_json calibration_summary_json(
+    const filters::analysis::CalibrationResult& c, bool earth_rate_removed);
 
 }  // namespace fogrig::rig::analysis
