@@ -49,3 +49,12 @@ if(FOGRIG_BUILD_FUZZERS AND CMAKE_CXX_COMPILER_ID STREQUAL "Clang")
   target_link_options(fuzz_plan_loader PRIVATE -fsanitize=fuzzer)
   set_target_properties(fuzz_plan_loader PROPERTIES RUNTIME_OUTPUT_DIRECTORY ${PROJECT_BINARY_DIR}/bin)
 endif()
+
+# run/ (the runner: state machine, interlocks, live filters, terminal progress) and `fogrig run`.
+target_sources(fogrig_rig PRIVATE
+  run/runner.cpp
+  run/filter_pipeline.cpp
+  run/progress_sink.cpp
+  cli/mock_bench.cpp
+  cli/cmd_run.cpp)
+target_link_libraries(fogrig_rig PRIVATE fogrig::version)

@@ -7,6 +7,7 @@ fogrig_add_tests(fogrig_cli_integration_tests LABEL integration
 # reading the database without fogrig, and the SIGKILL test (integration).
 fogrig_add_tests(fogrig_rig_tests LABEL unit
   SOURCES plan_loader_test.cpp plan_timeline_test.cpp run_store_test.cpp run_recorder_test.cpp
+          runner_test.cpp
   LIBS fogrig::rig SQLiteCpp)
 fogrig_add_tests(fogrig_rig_cli_tests LABEL integration
   SOURCES cli_plan_test.cpp cli_store_test.cpp

@@ -1,0 +1,249 @@
+// `fogrig run PLAN`: check the plan, connect the bench (or start fogrig-mock with --mock), run
+// every step with the interlocks, record into the run store with live filtering, show progress.
+#include <unistd.h>
+
+#include <boost/asio/io_context.hpp>
+#include <chrono>
+#include <cmath>
+#include <cstdio>
+#include <memory>
+#include <optional>
+#include <string>
+#include <utility>  // before Asio: GCC 12 + C++20
+#include <vector>
+
+#include "cli.hpp"
+#include "context.hpp"
+#include "fogrig/rig/plan_loader.hpp"
+#include "fogrig/rig/plan_timeline.hpp"
+#include "fogrig/rig/progress_sink.hpp"
+#include "fogrig/rig/runner.hpp"
+#include "fogrig/rig/version.hpp"
+#include "mock_bench.hpp"
+#include "store_options.hpp"
+
+namespace fogrig::cli {
+namespace {
+
+namespace plan = rig::plan;
+namespace store = rig::store;
+
+struct RunArgs {
+  std::string file;
+  std::string db;
+  bool mock = false;
+  double speed = 1.0;
+  std::string campaign;
+  std::optional<std::string> monitor;  ///< --monitor [ADDR]; the web monitor's address
+  std::optional<store::RunId> resume;
+  std::string table_tcp;    ///< --table HOST:PORT
+  std::string gyro_port;    ///< --gyro PATH
+  std::string mock_config;  ///< --mock-config FILE
+  std::string mock_truth;   ///< --mock-truth FILE
+  bool quiet = false;
+};
+
+/// The address the monitor listens on when --monitor is given without one.
+constexpr const char* kDefaultMonitorAddr = "127.0.0.1:8080";
+
+plan::Plan load_checked(const RunArgs& a) {
+  plan::LoadResult r;
+  try {
+    r = plan::load_plan_file(a.file);
+  } catch (const std::system_error& e) {
+    throw Failure(kExitUsage, e.what());
+  }
+  for (const auto& d : r.diagnostics) std::fprintf(stderr, "%s\n", plan::format(d).c_str());
+  if (!r.ok()) {
+    const auto n = r.error_count();
+    throw Failure(kExitUsage, a.file + " is not a valid plan (" + std::to_string(n) + " error" +
+                                  (n == 1 ? "" : "s") + "): nothing was started or moved");
+  }
+  return std::move(*r.plan);
+}
+
+drivers::TurntableEndpoint table_endpoint(const plan::TableLink& t) {
+  drivers::TurntableEndpoint e;
+  if (t.transport == plan::TableTransport::tcp) {
+    e = drivers::TurntableEndpoint::tcp(t.host, t.port);
+  } else {
+    e = drivers::TurntableEndpoint::rtu(t.device);
+    e.baud = t.baud;
+    e.parity = t.parity;
+    e.stop_bits = t.stop_bits;
+  }
+  e.unit_id = t.unit_id;
+  return e;
+}
+
+drivers::TurntableOptions table_options(const plan::TableLink& t) {
+  drivers::TurntableOptions o;
+  o.word_order = t.word_order;
+  o.response_timeout = t.response_timeout;
+  o.poll_period = std::chrono::milliseconds(
+      t.poll_hz > 0 ? static_cast<long long>(std::llround(1000.0 / t.poll_hz)) : 0);
+  return o;
+}
+
+void run_plan(const RunArgs& a, Context& ctx) {
+  plan::Plan p = load_checked(a);
+  if (!a.campaign.empty()) p.campaign = a.campaign;
+  if (!(a.speed > 0.0) || !std::isfinite(a.speed)) throw Failure(kExitUsage, "--speed must be > 0");
+  if (a.mock && (!a.table_tcp.empty() || !a.gyro_port.empty()))
+    throw Failure(kExitUsage, "--mock starts its own bench: drop --table / --gyro");
+
+  // Open the database (and find where a resume continues) before anything is started.
+  std::unique_ptr<store::RunStore> st;
+  try {
+    st = std::make_unique<store::RunStore>(a.db, store::RunStore::Open::create);
+  } catch (const std::system_error& e) {
+    throw Failure(kExitUsage, store_message(e));
+  } catch (const std::runtime_error& e) {
+    throw Failure(kExitUsage, "cannot open run database '" + a.db + "': " + e.what());
+  }
+  rig::RunnerOptions ro;
+  ro.speed = a.speed;
+  ro.software_version = fogrig::version();
+  ro.git_revision = fogrig::git_revision();
+  if (a.resume) {
+    require_run(*st, *a.resume);
+    try {
+      ro.first_step = rig::resume_step(*st, *a.resume, p);
+    } catch (const std::invalid_argument& e) {
+      throw Failure(kExitUsage, std::string("--resume: ") + e.what());
+    }
+    if (ro.first_step >= p.steps.size())
+      throw Failure(kExitUsage, "--resume: run " + std::to_string(*a.resume) +
+                                    " completed every step; nothing to resume");
+    ro.resume_of = *a.resume;
+    if (st->run(*a.resume).plan_text != p.text)
+      std::fprintf(stderr, "warning: %s differs from the plan run %lld recorded\n", a.file.c_str(),
+                   static_cast<long long>(*a.resume));
+  }
+
+  // The bench: fogrig-mock (stopped by its destructor whatever happens) or the plan's devices.
+  std::unique_ptr<MockBench> mock;
+  plan::EndpointOverrides ov;
+  if (a.mock) {
+    MockBench::Options mo;
+    mo.speed = a.speed;
+    mo.config = a.mock_config;
+    mo.truth = a.mock_truth;
+    mock = std::make_unique<MockBench>(mo);
+    ov.table_tcp = mock->table_tcp();
+    ov.gyro_port = mock->fog_pty();
+    std::printf("mock bench: fogrig-mock pid %d, table %s, gyro %s, speed x%g\n",
+                static_cast<int>(mock->pid()), mock->table_tcp().c_str(), mock->fog_pty().c_str(),
+                a.speed);
+  }
+  if (!a.table_tcp.empty()) ov.table_tcp = a.table_tcp;
+  if (!a.gyro_port.empty()) ov.gyro_port = a.gyro_port;
+  try {
+    plan::apply_overrides(p, ov);
+  } catch (const std::invalid_argument& e) {
+    throw Failure(kExitUsage, e.what());
+  }
+  bool bad_devices = false;
+  for (const auto& d : plan::check_devices(p)) {
+    std::fprintf(stderr, "%s\n", plan::format(d).c_str());
+    bad_devices = bad_devices || d.severity == plan::Severity::error;
+  }
+  if (bad_devices) throw Failure(kExitUsage, "the devices do not fit the plan: nothing was moved");
+
+  boost::asio::io_context io;
+  auto table =
+      ctx.make_turntable(io, table_endpoint(p.devices.table), table_options(p.devices.table));
+  drivers::GyroEndpoint ge;
+  ge.port = p.devices.gyro.port;
+  ge.baud = p.devices.gyro.baud;
+  drivers::GyroOptions go;
+  go.link = p.devices.gyro.link;
+  go.configure = p.devices.gyro.configure;
+  go.stall_timeout = p.devices.gyro.stall_timeout;
+  auto gyro = ctx.make_gyroscope(io, ge, go);
+
+  const bool tty = ::isatty(STDOUT_FILENO) == 1;
+  rig::ProgressSink progress(stdout, tty && !a.quiet);
+  ro.sinks.push_back(&progress);
+
+  // ---- MONITOR SINK: the web monitor (`--monitor [ADDR]`) plugs in here. ------------------------
+  // The lead creates the monitor's LiveSink on this same io_context, e.g.
+  //   auto monitor = serve::make_monitor_sink(io, *a.monitor, a.db);
+  //   ro.sinks.push_back(monitor.get());
+  // It must live until runner.run() returns. Until then --monitor is accepted and reported.
+  std::vector<std::unique_ptr<rig::LiveSink>> extra_sinks;
+  if (a.monitor)
+    std::fprintf(stderr, "note: --monitor %s: the live monitor is not part of this build yet\n",
+                 a.monitor->c_str());
+  for (auto& s : extra_sinks) ro.sinks.push_back(s.get());
+  // ---- end MONITOR SINK ----------------------------------------------------------------------
+
+  const auto tl = plan::compute_timeline(p);
+  std::optional<rig::RunOutcome> outcome;
+  {
+    rig::Runner runner(io, p, *table, *gyro, *st, ro);
+    // The progress sink prints "run ID: plan ..." as soon as the run exists.
+    std::printf("database %s, plan %s, expected %s\n", a.db.c_str(), a.file.c_str(),
+                plan::format_duration(tl.total).c_str());
+    outcome = runner.run();
+  }
+  // Let the drivers' last handlers run, then drop them before the mock goes.
+  io.restart();
+  io.poll();
+  gyro.reset();
+  table.reset();
+  if (mock) mock->stop();
+
+  const auto& o = *outcome;
+  std::printf(
+      "run %lld %s%s%s\n  samples stored %llu, frames lost %llu, steps completed %llu/%zu, "
+      "wall time %.1f s, table stop %s\n",
+      static_cast<long long>(o.run_id), store::to_string(o.status), o.reason.empty() ? "" : ": ",
+      o.reason.c_str(), static_cast<unsigned long long>(o.samples_stored),
+      static_cast<unsigned long long>(o.frames_lost),
+      static_cast<unsigned long long>(o.steps_completed), p.steps.size() - ro.first_step, o.wall_s,
+      o.table_stopped_verified ? "verified" : "NOT verified (see the events)");
+  std::printf("  look at it: fogrig show %lld --db %s\n", static_cast<long long>(o.run_id),
+              a.db.c_str());
+  std::fflush(stdout);
+  if (o.status != store::RunStatus::completed)
+    throw Failure(kExitFailure,
+                  "run " + std::to_string(o.run_id) + " " + store::to_string(o.status) + ": " +
+                      o.reason +
+                      (o.last_completed_step || ro.first_step > 0
+                           ? " (continue with --resume " + std::to_string(o.run_id) + ")"
+                           : ""));
+}
+
+}  // namespace
+
+void add_run_command(CLI::App& app, Context& ctx) {
+  auto a = std::make_shared<RunArgs>();
+  auto* sub = app.add_subcommand("run", "Run an experiment plan on the bench and record it");
+  sub->add_option("PLAN", a->file, "Plan file (TOML), e.g. experiments/demo.toml")->required();
+  add_db_option(*sub, a->db);
+  sub->add_flag("--mock", a->mock,
+                "Start fogrig-mock (next to fogrig) and run against it; it is stopped at the end");
+  sub->add_option("--speed", a->speed,
+                  "Device speed: fogrig-mock's simulated-time factor (passed to it with --mock)")
+      ->capture_default_str();
+  sub->add_option("--campaign", a->campaign, "Campaign name (default: the plan's)");
+  sub->add_option("--monitor", a->monitor, "Serve the live monitor on ADDR (HOST:PORT)")
+      ->expected(0, 1)
+      ->default_str(kDefaultMonitorAddr);
+  sub->add_option("--resume", a->resume,
+                  "Continue aborted run RUN from the step after its last completed one (a new "
+                  "run linked to it by resume_of)");
+  sub->add_option("--table", a->table_tcp, "Table at HOST:PORT (Modbus TCP) instead of the plan's");
+  sub->add_option("--gyro", a->gyro_port, "Gyro serial port / pty instead of the plan's");
+  sub->add_option("--mock-config", a->mock_config, "With --mock: fogrig-mock --config FILE");
+  sub->add_option("--mock-truth", a->mock_truth, "With --mock: fogrig-mock --truth FILE");
+  sub->add_flag("-q,--quiet", a->quiet, "No in-place progress line (plain log lines)");
+  sub->footer(
+      "The plan is checked first; an invalid plan is refused (exit 2) before anything moves.\n"
+      "Ctrl-C / SIGTERM abort: the table is stopped and the run marked aborted.\n"
+      "Exit status: 0 completed, 1 aborted or failed, 2 bad plan or arguments.");
+  sub->callback([a, &ctx] { run_plan(*a, ctx); });
+}
+
+}  // namespace fogrig::cli

@@ -1,0 +1,298 @@
+// The runner's state machine against in-process fake devices (fake_devices.hpp): a full run,
+// every interlock path (table fault, gyro stall, unplug, link loss, temperature, recorder queue
+// full, SIGINT), pause and resume, gaps, and --resume. Each abort asserts the stop was commanded,
+// the run is `aborted` with its reason and events, every sample delivered was stored, and the
+// database is intact.
+#include <gtest/gtest.h>
+
+#include <csignal>
+#include <memory>
+#include <string>
+
+#include "fake_devices.hpp"
+#include "fogrig/rig/plan_loader.hpp"
+#include "fogrig/rig/runner.hpp"
+
+namespace {
+
+using namespace std::chrono_literals;
+using fogrig::test::FakeGyro;
+using fogrig::test::FakeTable;
+namespace rig = fogrig::rig;
+namespace plan = fogrig::rig::plan;
+namespace store = fogrig::rig::store;
+
+std::string plan_text(const std::string& interlocks = "", const std::string& extra_steps = "") {
+  return R"(name = "unit"
+campaign = "unit"
+[devices.table]
+tcp = "127.0.0.1:1502"
+[devices.gyro]
+port = "/dev/fake-gyro"
+rate_hz = 100
+[limits.axis1]
+max_rate_dps = 100.0
+max_accel_dps2 = 100.0
+[interlocks]
+table_fault = "abort"
+link_loss = "abort"
+gyro_stall = "abort"
+gyro_unplug = "abort"
+temperature = "abort"
+temperature_range_c = [0.0, 60.0]
+)" + interlocks +
+         R"(
+[defaults]
+axis = 1
+accel_dps2 = 100.0
+[[filters]]
+type = "ckf"
+params = { model = "dynamic", ar_fit_samples = 100 }
+[[steps]]
+kind = "rest"
+dwell_s = 2.0
+[[steps]]
+kind = "ladder"
+rates_dps = [10.0, 20.0]
+mirror = true
+dwell_s = 1.5
+)" + extra_steps;
+}
+
+plan::Plan load(const std::string& text) {
+  auto r = plan::parse_plan(text, "unit.toml");
+  for (const auto& d : r.diagnostics) ADD_FAILURE() << plan::format(d);
+  EXPECT_TRUE(r.ok());
+  return *r.plan;
+}
+
+bool has_event(store::RunStore& st, store::RunId id, const std::string& kind,
+               const std::string& text = "") {
+  for (const auto& e : st.events(id))
+    if (e.kind == kind && e.message.find(text) != std::string::npos) return true;
+  return false;
+}
+
+struct Bench {
+  boost::asio::io_context io;
+  FakeTable table{io};
+  FakeGyro gyro{io, table, 100.0};
+  store::RunStore st{":memory:"};
+  plan::Plan p;
+  rig::RunnerOptions opt;
+  explicit Bench(const std::string& text) : p(load(text)) {
+    opt.handle_signals = false;
+    opt.speed = 50.0;  // timeouts in device time run 50x faster
+  }
+  rig::RunOutcome run() {
+    rig::Runner r(io, p, table, gyro, st, opt);
+    return r.run();
+  }
+  /// Every sample the gyro delivered was stored, and the file is intact.
+  void expect_all_stored(const rig::RunOutcome& o) {
+    EXPECT_EQ(st.run(o.run_id).sample_count, static_cast<std::int64_t>(gyro.sent()));
+    EXPECT_EQ(o.samples_stored, gyro.sent());
+    EXPECT_EQ(st.integrity_check(), "ok");
+  }
+  void expect_aborted(const rig::RunOutcome& o, const std::string& reason_part) {
+    EXPECT_EQ(o.status, store::RunStatus::aborted);
+    EXPECT_NE(o.reason.find(reason_part), std::string::npos) << o.reason;
+    const auto info = st.run(o.run_id);
+    EXPECT_EQ(info.status, store::RunStatus::aborted);
+    EXPECT_EQ(info.status_reason, o.reason);
+    EXPECT_TRUE(table.has_command("stop_all"));
+    EXPECT_TRUE(has_event(st, o.run_id, "abort", reason_part));
+    EXPECT_EQ(gyro.state(), fogrig::drivers::Gyroscope::State::unconfigured);
+    EXPECT_EQ(table.state(), fogrig::drivers::Turntable::State::unconfigured);
+  }
+};
+
+TEST(Runner, CompletesALadderWithExactDwellsAndLiveFilter) {
+  Bench b(plan_text());
+  const auto o = b.run();
+  ASSERT_EQ(o.status, store::RunStatus::completed) << o.reason;
+  EXPECT_EQ(o.steps_completed, b.p.steps.size());
+  EXPECT_EQ(o.frames_lost, 0u);
+  EXPECT_TRUE(o.table_stopped_verified);
+  EXPECT_TRUE(b.table.all_stopped());
+  b.expect_all_stored(o);
+  const auto segs = b.st.segments(o.run_id);
+  ASSERT_EQ(segs.size(), b.p.steps.size());
+  for (std::size_t i = 0; i < segs.size(); ++i) {
+    EXPECT_EQ(segs[i].status, store::SegmentStatus::complete);
+    EXPECT_EQ(segs[i].step_index, static_cast<std::int64_t>(i));
+    ASSERT_TRUE(segs[i].dwell_start_index && segs[i].dwell_end_index);
+    // Dwell in samples: rate_hz x dwell_s, whatever the wall time.
+    EXPECT_EQ(*segs[i].dwell_end_index - *segs[i].dwell_start_index,
+              std::llround(b.p.steps[i].dwell.count() * 100.0));
+  }
+  // The commanded rates reach the gyro in the dwell (fake: rate = table rate + 0.01).
+  const auto samples = b.st.samples(o.run_id);
+  for (std::size_t i = 1; i < segs.size(); ++i) {
+    const auto k = static_cast<std::size_t>(*segs[i].dwell_start_index);
+    EXPECT_NEAR(samples.rate_dps[k], *segs[i].input_axis_rate_dps + 0.01, 1e-9) << i;
+  }
+  // The live filter starts at the first dwell and covers every sample from there on.
+  const auto f = b.st.filtered(o.run_id, "ckf");
+  EXPECT_EQ(static_cast<std::int64_t>(f.size()),
+            static_cast<std::int64_t>(samples.size()) - *segs[0].dwell_start_index);
+  EXPECT_TRUE(b.table.has_command("set_rate 1 -20.000000"));
+}
+
+TEST(Runner, TableFaultAbortsAndStopsTheTable) {
+  Bench b(plan_text());
+  b.gyro.before_frame = [&](std::uint64_t n) {
+    if (n == 350) b.table.inject_fault(1);
+  };
+  const auto o = b.run();
+  b.expect_aborted(o, "FAULT");
+  EXPECT_TRUE(has_event(b.st, o.run_id, "interlock", "table fault -> abort"));
+  EXPECT_TRUE(o.table_stopped_verified);
+  b.expect_all_stored(o);
+  EXPECT_GE(b.st.run(o.run_id).sample_count, 350);
+}
+
+TEST(Runner, GyroStallAborts) {
+  Bench b(plan_text());
+  b.gyro.before_frame = [&](std::uint64_t n) {
+    if (n == 300) b.gyro.stall();
+  };
+  const auto o = b.run();
+  b.expect_aborted(o, "gyro stall");
+  EXPECT_TRUE(has_event(b.st, o.run_id, "stall"));
+  b.expect_all_stored(o);
+  EXPECT_EQ(b.st.run(o.run_id).sample_count, 300);
+}
+
+TEST(Runner, GyroUnplugAborts) {
+  Bench b(plan_text());
+  b.gyro.before_frame = [&](std::uint64_t n) {
+    if (n == 420) b.gyro.unplug();
+  };
+  const auto o = b.run();
+  b.expect_aborted(o, "gyro unplugged");
+  EXPECT_TRUE(has_event(b.st, o.run_id, "unplug"));
+  b.expect_all_stored(o);
+  EXPECT_EQ(b.st.run(o.run_id).sample_count, 420);
+}
+
+TEST(Runner, LinkLossAbortsAndSaysTheStopWasNotConfirmed) {
+  Bench b(plan_text());
+  b.gyro.before_frame = [&](std::uint64_t n) {
+    if (n == 380) b.table.lose_link();
+  };
+  const auto o = b.run();
+  b.expect_aborted(o, "LINK_DOWN");
+  EXPECT_FALSE(o.table_stopped_verified);
+  EXPECT_TRUE(has_event(b.st, o.run_id, "stop", "watchdog"));
+  b.expect_all_stored(o);
+}
+
+TEST(Runner, TemperatureOutOfRangeAborts) {
+  Bench b(plan_text());
+  b.gyro.before_frame = [&](std::uint64_t n) {
+    if (n == 333) b.gyro.temperature_c = 75.0;
+  };
+  const auto o = b.run();
+  b.expect_aborted(o, "temperature");
+  b.expect_all_stored(o);
+  const auto s = b.st.samples(o.run_id);
+  ASSERT_GT(s.size(), 334u);
+  EXPECT_EQ(s.temperature_c[332], 25.0);
+  EXPECT_EQ(s.temperature_c[333], 75.0);
+}
+
+TEST(Runner, RecorderQueueFullAborts) {
+  Bench b(plan_text());
+  b.opt.recorder.max_queued_rows = 200;
+  b.opt.recorder.commit_rows = 1 << 20;
+  b.opt.recorder.commit_interval = 60s;  // the writer does not drain: the queue fills
+  const auto o = b.run();
+  b.expect_aborted(o, "queue full");
+  EXPECT_EQ(b.st.integrity_check(), "ok");
+  // What was accepted is all there: consecutive indices from 0.
+  const auto s = b.st.samples(o.run_id);
+  ASSERT_FALSE(s.size() == 0);
+  EXPECT_EQ(s.sample_index.back(), static_cast<std::int64_t>(s.size()) - 1);
+}
+
+TEST(Runner, SigintAborts) {
+  Bench b(plan_text());
+  b.opt.handle_signals = true;
+  b.gyro.before_frame = [&](std::uint64_t n) {
+    if (n == 250) std::raise(SIGINT);
+  };
+  const auto o = b.run();
+  b.expect_aborted(o, "SIGINT");
+  b.expect_all_stored(o);
+}
+
+TEST(Runner, StallWithPausePolicyRepeatsTheStepAndCompletes) {
+  Bench b(plan_text("", ""));
+  b.p.interlocks.gyro_stall = plan::Reaction::pause;
+  bool stalled = false;
+  boost::asio::steady_timer t(b.io);
+  b.gyro.before_frame = [&](std::uint64_t n) {
+    if (n == 450 && !stalled) {
+      stalled = true;
+      b.gyro.stall();
+      t.expires_after(20ms);
+      t.async_wait([&](boost::system::error_code) { b.gyro.resume_stream(); });
+    }
+  };
+  const auto o = b.run();
+  ASSERT_EQ(o.status, store::RunStatus::completed) << o.reason;
+  EXPECT_TRUE(has_event(b.st, o.run_id, "pause"));
+  EXPECT_TRUE(has_event(b.st, o.run_id, "resume"));
+  const auto segs = b.st.segments(o.run_id);
+  ASSERT_EQ(segs.size(), b.p.steps.size() + 1);  // the interrupted step, then its repeat
+  int aborted = 0;
+  for (const auto& s : segs) aborted += s.status == store::SegmentStatus::aborted;
+  EXPECT_EQ(aborted, 1);
+  b.expect_all_stored(o);
+}
+
+TEST(Runner, MissingFramesAreGapEventsAndNaNForTheFilters) {
+  Bench b(plan_text());
+  b.gyro.before_frame = [&](std::uint64_t n) {
+    if (n == 500) b.gyro.skip(7);
+  };
+  const auto o = b.run();
+  ASSERT_EQ(o.status, store::RunStatus::completed) << o.reason;
+  EXPECT_EQ(o.frames_lost, 7u);
+  EXPECT_TRUE(has_event(b.st, o.run_id, "gap", "7 frames"));
+  b.expect_all_stored(o);
+  EXPECT_EQ(b.st.counters(o.run_id).missed_frames, 7);
+  // Filter values stay keyed by raw samples: one per sample after the filter started.
+  const auto segs = b.st.segments(o.run_id);
+  const auto f = b.st.filtered(o.run_id, "ckf");
+  EXPECT_EQ(static_cast<std::int64_t>(f.size()),
+            b.st.run(o.run_id).sample_count - *segs[0].dwell_start_index);
+}
+
+TEST(Runner, ResumeContinuesAfterTheLastCompletedStep) {
+  Bench b(plan_text());
+  b.gyro.before_frame = [&](std::uint64_t n) {
+    if (n == 520) b.table.inject_fault(1);
+  };
+  const auto first = b.run();
+  ASSERT_EQ(first.status, store::RunStatus::aborted);
+  ASSERT_TRUE(first.last_completed_step.has_value());
+  const auto next = rig::resume_step(b.st, first.run_id, b.p);
+  EXPECT_EQ(next, *first.last_completed_step + 1);
+
+  b.table.clear_fault(1);
+  b.gyro.before_frame = nullptr;
+  b.opt.first_step = next;
+  b.opt.resume_of = first.run_id;
+  rig::Runner r2(b.io, b.p, b.table, b.gyro, b.st, b.opt);
+  const auto second = r2.run();
+  ASSERT_EQ(second.status, store::RunStatus::completed) << second.reason;
+  EXPECT_EQ(b.st.run(second.run_id).resume_of, first.run_id);
+  const auto segs = b.st.segments(second.run_id);
+  ASSERT_EQ(segs.size(), b.p.steps.size() - next);
+  EXPECT_EQ(segs.front().step_index, static_cast<std::int64_t>(next));
+  EXPECT_THROW((void)rig::resume_step(b.st, second.run_id, b.p), std::invalid_argument);
+}
+
+}  // namespace
