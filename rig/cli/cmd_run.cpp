@@ -101,6 +101,10 @@ void run_plan(const RunArgs& a, Context& ctx) {
   } catch (const std::runtime_error& e) {
     throw Failure(kExitUsage, "cannot open run database '" + a.db + "': " + e.what());
   }
+  // Runs left `running` by a writer that died (SIGKILL, power cut) are marked first.
+  for (const auto& i : st->recover().interrupted)
+    std::fprintf(stderr, "note: run %lld was left running by a dead writer: marked interrupted\n",
+                 static_cast<long long>(i.run_id));
   rig::RunnerOptions ro;
   ro.speed = a.speed;
   ro.software_version = fogrig::version();

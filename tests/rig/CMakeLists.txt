@@ -13,3 +13,9 @@ fogrig_add_tests(fogrig_rig_cli_tests LABEL integration
   SOURCES cli_plan_test.cpp cli_store_test.cpp
   LIBS SQLiteCpp nlohmann_json::nlohmann_json
   DEPENDS fogrig fogrig-make-run)
+
+# run/: `fogrig run` end to end against fogrig-mock (accelerated), faults and SIGKILL.
+fogrig_add_tests(fogrig_rig_run_tests LABEL integration TIMEOUT 120
+  SOURCES cli_run_test.cpp
+  LIBS fogrig::rig SQLiteCpp nlohmann_json::nlohmann_json
+  DEPENDS fogrig fogrig-mock)

@@ -11,6 +11,7 @@
 
 #include "fake_devices.hpp"
 #include "fogrig/rig/plan_loader.hpp"
+#include "fogrig/rig/progress_sink.hpp"
 #include "fogrig/rig/runner.hpp"
 
 namespace {
@@ -293,6 +294,61 @@ TEST(Runner, ResumeContinuesAfterTheLastCompletedStep) {
   ASSERT_EQ(segs.size(), b.p.steps.size() - next);
   EXPECT_EQ(segs.front().step_index, static_cast<std::int64_t>(next));
   EXPECT_THROW((void)rig::resume_step(b.st, second.run_id, b.p), std::invalid_argument);
+}
+
+}  // namespace
+
+namespace {
+
+// The terminal view on a pipe: the run id first, one line per step, warnings, the end.
+TEST(ProgressSink, PlainLinesPerStepWhenNotATty) {
+  char* buf = nullptr;
+  std::size_t len = 0;
+  std::FILE* f = open_memstream(&buf, &len);
+  ASSERT_NE(f, nullptr);
+  {
+    Bench b(plan_text());
+    rig::ProgressSink sink(f, /*tty=*/false, std::chrono::hours(1));
+    b.opt.sinks.push_back(&sink);
+    b.gyro.before_frame = [&](std::uint64_t n) {
+      if (n == 500) b.gyro.skip(3);
+    };
+    const auto o = b.run();
+    ASSERT_EQ(o.status, store::RunStatus::completed);
+  }
+  std::fclose(f);
+  const std::string out(buf, len);
+  std::free(buf);
+  EXPECT_EQ(out.rfind("run 1: plan 'unit', 5 steps", 0), 0u) << out;
+  for (int i = 1; i <= 5; ++i)
+    EXPECT_NE(out.find("step " + std::to_string(i) + "/5 "), std::string::npos) << i << out;
+  EXPECT_NE(out.find("warning gap: 3 frames missing"), std::string::npos) << out;
+  EXPECT_NE(out.find("run 1 completed"), std::string::npos) << out;
+  EXPECT_EQ(out.find('\r'), std::string::npos);  // no in-place rewriting on a pipe
+}
+
+TEST(ProgressSink, TtyLineShowsStepRatesAndTimeLeft) {
+  rig::ProgressSink sink(stdout, true);
+  rig::LiveProgress p;
+  p.step_index = 2;
+  p.step_count = 7;
+  p.phase = "dwell";
+  p.commanded_dps = -20.0;
+  p.measured_dps = -19.99;
+  p.step_left_s = 1.4;
+  p.run_left_s = 125.0;
+  rig::LiveCounters c;
+  c.frames = 1234;
+  c.samples_stored = 1200;
+  c.missed = 2;
+  sink.on_counters(c);
+  const auto line = sink.line(p);
+  EXPECT_NE(line.find("step 3/7 dwell"), std::string::npos) << line;
+  EXPECT_NE(line.find("cmd   -20.000 deg/s"), std::string::npos) << line;
+  EXPECT_NE(line.find("meas   -19.990 deg/s"), std::string::npos) << line;
+  EXPECT_NE(line.find("step left 0:01"), std::string::npos) << line;
+  EXPECT_NE(line.find("run left 2:05"), std::string::npos) << line;
+  EXPECT_NE(line.find("stored 1200 lost 2"), std::string::npos) << line;
 }
 
 }  // namespace

@@ -1,0 +1,338 @@
+// `fogrig run` end to end against fogrig-mock (accelerated): a ladder run through --mock that
+// matches the mock's truth log sample for sample and recovers its scale factor and bias; faults
+// injected through the mock's control channel while fogrig runs (table fault, gyro unplug, link
+// loss) and a SIGKILL of fogrig: the table ends stopped, the run says what happened, the
+// database is intact. Processes are started here, READY lines awaited, killed by pid.
+#include <SQLiteCpp/Database.h>
+#include <gtest/gtest.h>
+#include <signal.h>
+
+#include <cmath>
+#include <fstream>
+#include <memory>
+#include <nlohmann/json.hpp>
+#include <sstream>
+#include <string>
+#include <vector>
+
+#include "fogrig/filters/analysis/calibration.hpp"
+#include "fogrig/rig/run_store.hpp"
+#include "process.hpp"
+
+namespace {
+
+using namespace std::chrono_literals;
+using fogrig::test::bin;
+using fogrig::test::Child;
+using fogrig::test::run;
+using fogrig::test::TempDir;
+namespace store = fogrig::rig::store;
+
+constexpr const char* kSpeed = "20";
+
+// A short ladder: a rest, +/-10, +/-20, +/-40 deg/s, 2 s dwells, at 100 Hz.
+std::string ladder_plan(const std::string& interlocks = "") {
+  return R"(name = "e2e-ladder"
+campaign = "e2e"
+[devices.table]
+tcp = "127.0.0.1:1"
+watchdog_ms = 1000
+settle_time_ms = 200
+[devices.gyro]
+port = "/dev/null"
+rate_hz = 100
+[mounting]
+input_axis = 1
+orientation = "up"
+latitude_deg = 45.0
+[limits.axis1]
+max_rate_dps = 100.0
+max_accel_dps2 = 200.0
+[interlocks]
+table_fault = "abort"
+link_loss = "abort"
+gyro_stall = "abort"
+gyro_unplug = "abort"
+)" + interlocks + R"(
+[defaults]
+axis = 1
+accel_dps2 = 100.0
+settle_s = 0.2
+[[filters]]
+type = "ckf"
+params = { model = "dynamic", ar_fit_samples = 100 }
+[[steps]]
+kind = "rest"
+dwell_s = 2.0
+[[steps]]
+kind = "ladder"
+rates_dps = [10.0, 20.0, 40.0]
+mirror = true
+alternate = true
+dwell_s = 2.0
+)";
+}
+
+// The mock's FOG without noise, with a known scale-factor error and bias; no table ripple.
+constexpr const char* kMockConfig = R"([table.axis1]
+ripple_ppm = 0.0
+[fog]
+preset = "ideal"
+scale_factor_ppm = 500.0
+bias_deg_per_h = 36.0
+)";
+constexpr double kScaleFactor = 1.0 + 500e-6;
+constexpr double kBiasDegH = 36.0;
+
+struct TruthRow {
+  int seq = -1;
+  double axis1_dps = 0.0;
+  double fog_input_dps = 0.0;
+};
+
+std::vector<TruthRow> read_truth(const std::string& path) {
+  std::ifstream in(path);
+  std::string line;
+  std::getline(in, line);  // header
+  std::vector<TruthRow> rows;
+  while (std::getline(in, line)) {
+    std::vector<std::string> f;
+    std::stringstream ss(line);
+    for (std::string x; std::getline(ss, x, ',');) f.push_back(x);
+    if (f.size() < 11) continue;
+    TruthRow r;
+    r.seq = f[2].empty() ? -1 : std::stoi(f[2]);
+    r.axis1_dps = std::stod(f[4]);
+    r.fog_input_dps = std::stod(f[9]);
+    rows.push_back(r);
+  }
+  return rows;
+}
+
+std::int64_t last_run_id(const std::string& db) {
+  store::RunStore st(db, store::RunStore::Open::existing);
+  const auto runs = st.list_runs();
+  return runs.empty() ? 0 : runs.back().run_id;
+}
+
+// The mock started by a test (for faults through its control channel).
+class Mock {
+ public:
+  explicit Mock(const TempDir& dir) : dir_(dir) {
+    write(dir.file("mock.toml"), kMockConfig);
+    child_ = std::make_unique<Child>(Child::spawn(
+        {bin("fogrig-mock"), "--tcp", "127.0.0.1:0", "--fog-pty", dir.file("fog"), "--speed", kSpeed,
+         "--config", dir.file("mock.toml"), "--truth", dir.file("truth.csv"), "--log-level",
+         "warn"},
+        dir.file("mock.err"), /*pipe_stdin=*/true));
+    const auto ready = child_->wait_for_line("READY", 20s);
+    if (!ready) return;
+    std::istringstream in(*ready);
+    for (std::string f; in >> f;)
+      if (f.rfind("tcp=", 0) == 0) tcp_ = f.substr(4);
+  }
+  static void write(const std::string& path, const std::string& text) {
+    fogrig::test::write_file(path, text);
+  }
+  [[nodiscard]] const std::string& tcp() const { return tcp_; }
+  [[nodiscard]] std::string fog() const { return dir_.file("fog"); }
+  bool control(const std::string& line) {
+    child_->write_stdin(line + "\n");
+    return child_->wait_for_line("OK " + line, 10s).has_value();
+  }
+  /// Reads the table until axis 1 is at rest (the watchdog or fogrig's stop), bounded.
+  bool wait_table_at_rest(std::chrono::seconds limit) {
+    const auto deadline = std::chrono::steady_clock::now() + limit;
+    while (std::chrono::steady_clock::now() < deadline) {
+      const auto r = run({bin("fogrig"), "table", "status", "--tcp", tcp_, "--json"}, 10s);
+      if (r.exit_code == 0) {
+        const auto j = nlohmann::json::parse(r.out, nullptr, false);
+        if (!j.is_discarded() && j.contains("axes") && std::abs(j["axes"][0].value("rate_dps", 1.0)) < 1e-6)
+          return true;
+      }
+    }
+    return false;
+  }
+  std::optional<int> stop() {
+    child_->signal(SIGTERM);
+    return child_->wait(20s);
+  }
+
+ private:
+  const TempDir& dir_;
+  std::unique_ptr<Child> child_;
+  std::string tcp_;
+};
+
+TEST(CliRun, InvalidPlanIsRefusedWithEveryErrorAndExit2) {
+  TempDir dir;
+  fogrig::test::write_file(dir.file("bad.toml"), "name = \"bad\"\nbogus_key = 1\n[[steps]]\nkind = \"warp\"\n");
+  const auto r = run({bin("fogrig"), "run", dir.file("bad.toml"), "--db", dir.file("x.db")}, 30s);
+  EXPECT_EQ(r.exit_code, 2) << r.err;
+  EXPECT_NE(r.err.find("bad.toml:2:1"), std::string::npos) << r.err;
+  EXPECT_NE(r.err.find("bad.toml:4:"), std::string::npos) << r.err;
+  EXPECT_NE(r.err.find("nothing was started or moved"), std::string::npos) << r.err;
+}
+
+// The whole path a user takes: fogrig run --mock, then the stored run against the truth log.
+TEST(CliRun, MockLadderMatchesTruthLogAndRecoversCalibration) {
+  TempDir dir;
+  fogrig::test::write_file(dir.file("plan.toml"), ladder_plan());
+  fogrig::test::write_file(dir.file("mock.toml"), kMockConfig);
+  const auto db = dir.file("run.db");
+  const auto r = run({bin("fogrig"), "run", dir.file("plan.toml"), "--mock", "--speed", kSpeed,
+                      "--db", db, "--mock-config", dir.file("mock.toml"), "--mock-truth",
+                      dir.file("truth.csv")},
+                     120s);
+  ASSERT_EQ(r.exit_code, 0) << r.out << r.err;
+  EXPECT_NE(r.out.find("completed"), std::string::npos) << r.out;
+
+  store::RunStore st(db, store::RunStore::Open::existing);
+  const auto id = last_run_id(db);
+  const auto info = st.run(id);
+  EXPECT_EQ(info.status, store::RunStatus::completed);
+  EXPECT_EQ(st.integrity_check(), "ok");
+  const auto s = st.samples(id);
+  ASSERT_GT(s.size(), 1500u);
+  // No gaps: device time advances by exactly one frame period per stored sample.
+  for (std::size_t i = 1; i < s.size(); ++i)
+    ASSERT_EQ(s.device_t_ns[i] - s.device_t_ns[i - 1], 10'000'000) << "gap at sample " << i;
+  EXPECT_EQ(st.counters(id).missed_frames, 0);
+
+  // Align with the truth log (one row per frame period) by sequence and rate, then every stored
+  // sample is its frame: same sequence, rate = SF * input + bias to float32.
+  const auto truth = read_truth(dir.file("truth.csv"));
+  ASSERT_GT(truth.size(), s.size());
+  const double bias_dps = kBiasDegH / 3600.0;
+  auto expected = [&](std::size_t row) { return kScaleFactor * truth[row].fog_input_dps + bias_dps; };
+  std::optional<std::size_t> k0;
+  for (std::size_t k = 0; k + s.size() <= truth.size() && !k0; ++k) {
+    if (truth[k].seq != s.device_seq[0]) continue;
+    bool ok = true;
+    for (std::size_t i = 0; i < s.size() && ok; i += 97)
+      ok = truth[k + i].seq == s.device_seq[i] && std::abs(s.rate_dps[i] - expected(k + i)) < 1e-4;
+    if (ok) k0 = k;
+  }
+  ASSERT_TRUE(k0.has_value()) << "stored samples not found in the truth log";
+  std::size_t mismatches = 0;
+  for (std::size_t i = 0; i < s.size(); ++i)
+    if (truth[*k0 + i].seq != s.device_seq[i] || std::abs(s.rate_dps[i] - expected(*k0 + i)) > 1e-4)
+      ++mismatches;
+  EXPECT_EQ(mismatches, 0u);
+  // The table ended at rest.
+  EXPECT_LT(std::abs(truth.back().axis1_dps), 1e-9);
+
+  // Calibration from the stored segments recovers the mock's scale factor and bias.
+  std::vector<fogrig::filters::analysis::RateSegment> segs;
+  for (const auto& g : st.segments(id)) {
+    ASSERT_EQ(g.status, store::SegmentStatus::complete);
+    ASSERT_TRUE(g.dwell_start_index && g.dwell_end_index && g.input_axis_rate_dps);
+    ASSERT_EQ(*g.dwell_end_index - *g.dwell_start_index, 200);
+    double sum = 0.0;
+    for (auto i = *g.dwell_start_index; i < *g.dwell_end_index; ++i)
+      sum += s.rate_dps[static_cast<std::size_t>(i)];
+    segs.push_back({*g.input_axis_rate_dps, sum / 200.0, 200, 2.0, std::nullopt});
+  }
+  ASSERT_EQ(segs.size(), 7u);
+  fogrig::filters::analysis::CalibrationOptions co;
+  co.earth = fogrig::filters::analysis::EarthRateSetup{45.0, fogrig::filters::analysis::InputAxis::up};
+  const auto cal = fogrig::filters::analysis::calibrate(segs, co);
+  EXPECT_NEAR(cal.scale_factor, kScaleFactor, 2e-6);
+  EXPECT_NEAR(cal.bias_deg_h, kBiasDegH, 0.2);
+  // The live filter's values are stored with the raw samples.
+  EXPECT_GT(st.filtered(id, "ckf").size(), 1000u);
+}
+
+// fogrig run against a mock the test controls; returns the child once `step N/` is printed.
+struct Running {
+  TempDir dir;
+  std::unique_ptr<Mock> mock;
+  std::unique_ptr<Child> fogrig;
+  std::string db;
+  bool start(const std::string& plan_text, const std::string& at_step) {
+    mock = std::make_unique<Mock>(dir);
+    if (mock->tcp().empty()) return false;
+    fogrig::test::write_file(dir.file("plan.toml"), plan_text);
+    db = dir.file("run.db");
+    fogrig = std::make_unique<Child>(Child::spawn(
+        {bin("fogrig"), "run", dir.file("plan.toml"), "--table", mock->tcp(), "--gyro", mock->fog(),
+         "--speed", kSpeed, "--db", db},
+        dir.file("fogrig.err")));
+    return fogrig->wait_for_line(at_step, 60s).has_value();
+  }
+  std::string err() const { return fogrig::test::read_file(dir.file("fogrig.err")); }
+  /// After fogrig ended: the run, intact, aborted with `reason`, the table at rest.
+  void expect_aborted(const std::string& reason, const std::string& event_kind) {
+    const auto code = fogrig->wait(60s);
+    ASSERT_TRUE(code.has_value());
+    EXPECT_EQ(*code, 1) << fogrig->stdout_text() << err();
+    EXPECT_NE(err().find("aborted"), std::string::npos) << err();
+    store::RunStore st(db, store::RunStore::Open::existing);
+    const auto id = last_run_id(db);
+    const auto info = st.run(id);
+    EXPECT_EQ(info.status, store::RunStatus::aborted);
+    EXPECT_NE(info.status_reason.find(reason), std::string::npos) << info.status_reason;
+    EXPECT_EQ(st.integrity_check(), "ok");
+    bool abort_event = false, kind_event = false;
+    for (const auto& e : st.events(id)) {
+      abort_event = abort_event || e.kind == "abort";
+      kind_event = kind_event || e.kind == event_kind;
+    }
+    EXPECT_TRUE(abort_event);
+    EXPECT_TRUE(kind_event) << event_kind;
+    // The samples before the fault are all there: consecutive from 0, at least 2 steps' worth.
+    const auto s = st.samples(id);
+    ASSERT_GT(s.size(), 400u);
+    EXPECT_EQ(s.sample_index.back(), static_cast<std::int64_t>(s.size()) - 1);
+    EXPECT_TRUE(mock->control("clear all"));
+    EXPECT_TRUE(mock->wait_table_at_rest(20s));
+    ASSERT_EQ(mock->stop(), 0);
+    const auto truth = read_truth(dir.file("truth.csv"));
+    ASSERT_FALSE(truth.empty());
+    EXPECT_LT(std::abs(truth.back().axis1_dps), 1e-9);
+  }
+};
+
+TEST(CliRun, TableFaultDuringARunAbortsAndTheTableEndsStopped) {
+  Running r;
+  ASSERT_TRUE(r.start(ladder_plan(), "step 4/"));
+  ASSERT_TRUE(r.mock->control("fault drive 1"));
+  r.expect_aborted("FAULT", "interlock");
+}
+
+TEST(CliRun, GyroUnplugDuringARunAbortsAndTheTableEndsStopped) {
+  Running r;
+  ASSERT_TRUE(r.start(ladder_plan(), "step 4/"));
+  ASSERT_TRUE(r.mock->control("fault fog_disconnect 3000"));
+  r.expect_aborted("gyro unplugged", "unplug");
+}
+
+TEST(CliRun, LinkLossDuringARunAbortsAndTheTableEndsStopped) {
+  Running r;
+  ASSERT_TRUE(r.start(ladder_plan(), "step 4/"));
+  ASSERT_TRUE(r.mock->control("fault drop_replies 20"));
+  r.expect_aborted("LINK_DOWN", "link");
+}
+
+TEST(CliRun, SigkillOfFogrigLeavesARecoverableRunAndTheWatchdogStopsTheTable) {
+  Running r;
+  ASSERT_TRUE(r.start(ladder_plan(), "step 4/"));
+  r.fogrig->signal(SIGKILL);
+  ASSERT_TRUE(r.fogrig->wait(20s).has_value());
+  const auto rec = run({bin("fogrig"), "recover", "--db", r.db}, 30s);
+  EXPECT_EQ(rec.exit_code, 0) << rec.out << rec.err;
+  store::RunStore st(r.db, store::RunStore::Open::existing);
+  const auto id = last_run_id(r.db);
+  EXPECT_EQ(st.run(id).status, store::RunStatus::interrupted);
+  EXPECT_EQ(st.integrity_check(), "ok");
+  const auto s = st.samples(id);
+  ASSERT_GT(s.size(), 300u);  // three steps were done: their samples were committed
+  EXPECT_EQ(s.sample_index.back(), static_cast<std::int64_t>(s.size()) - 1);
+  EXPECT_TRUE(r.mock->wait_table_at_rest(20s));
+  ASSERT_EQ(r.mock->stop(), 0);
+  const auto truth = read_truth(r.dir.file("truth.csv"));
+  ASSERT_FALSE(truth.empty());
+  EXPECT_LT(std::abs(truth.back().axis1_dps), 1e-9);
+}
+
+}  // namespace
