@@ -85,7 +85,8 @@ drivers::TurntableOptions table_options(const plan::TableLink& t) {
   return o;
 }
 
-void run_plan(const RunArgs& a, Context& ctx) {
+void run_plan(RunArgs a, Context& ctx) {
+  if (a.monitor && a.monitor->empty()) a.monitor = kDefaultMonitorAddr;  // bare --monitor
   plan::Plan p = load_checked(a);
   if (!a.campaign.empty()) p.campaign = a.campaign;
   if (!(a.speed > 0.0) || !std::isfinite(a.speed)) throw Failure(kExitUsage, "--speed must be > 0");

@@ -54,6 +54,9 @@ MockBench::MockBench(const Options& o) {
   if (pid_ == 0) {
     // The mock must not outlive fogrig, even a SIGKILLed one.
     ::prctl(PR_SET_PDEATHSIG, SIGTERM);
+    // Its own process group: a Ctrl-C at the terminal reaches fogrig, which stops the table
+    // cleanly and then the mock, instead of killing the bench under the running plan.
+    ::setpgid(0, 0);
     if (::getppid() != parent) ::_exit(127);
     ::dup2(out[1], STDOUT_FILENO);
     const int devnull = ::open("/dev/null", O_RDONLY);

@@ -195,7 +195,11 @@ class Runner::Impl : public std::enable_shared_from_this<Runner::Impl> {
     e.severity = sev;
     e.message = message;
     e.details_json = std::move(details);
-    if (recorder_ && !recorder_closed_ && !recorder_->add_event(e)) rejected_ = true;
+    if (recorder_ && !recorder_closed_ && !recorder_->add_event(e)) {
+      rejected_ = true;
+      // Kept for finalize(): after a flush there is room again, and what happened must be said.
+      if (sev != Severity::info && deferred_events_.size() < 1000) deferred_events_.push_back(e);
+    }
     LiveEvent le{static_cast<double>(e.t_ns) * 1e-9, kind, store::to_string(sev), message};
     for (auto* s : opt_.sinks) s->on_event(le);
   }
@@ -411,7 +415,8 @@ class Runner::Impl : public std::enable_shared_from_this<Runner::Impl> {
   }
 
   void check_settled(const drivers::TableTelemetry& t) {
-    if (state_ != State::running) return;
+    if (state_ != State::running || step_index_ >= plan_.steps.size()) return;
+    if (step_phase_ != StepPhase::settle && step_phase_ != StepPhase::wait) return;
     const auto& s = step();
     if (step_phase_ == StepPhase::settle && criterion_met(t, s, s.settle.criterion, s.axis)) {
       step_timer_.cancel();
@@ -977,6 +982,11 @@ class Runner::Impl : public std::enable_shared_from_this<Runner::Impl> {
               std::to_string(frames_lost_) + ",\"samples\":" + std::to_string(next_index_) +
               ",\"stalls\":" + std::to_string(stalls_) + ",\"unplugs\":" +
               std::to_string(unplugs_) + ",\"reason\":\"" + json_escape(reason_) + "\"}");
+    if (!deferred_events_.empty()) {
+      recorder_->flush();
+      for (const auto& e : deferred_events_) (void)recorder_->add_event(e);
+      deferred_events_.clear();
+    }
     recorder_closed_ = true;
     try {
       recorder_->finish(status_, reason_);
@@ -1135,6 +1145,7 @@ class Runner::Impl : public std::enable_shared_from_this<Runner::Impl> {
   std::optional<std::size_t> last_completed_step_;
   std::uint64_t stalls_ = 0, unplugs_ = 0, table_errors_ = 0;
   std::uint64_t ticks_ = 0;
+  std::vector<store::Event> deferred_events_;
 
   friend class Runner;
 };
@@ -1165,7 +1176,12 @@ RunOutcome Runner::run() {
   auto& io = impl_->io_;
   while (!done) {
     if (io.stopped()) io.restart();
-    io.run_one();
+    try {
+      io.run_one();
+    } catch (const std::exception& e) {
+      // A handler threw (a bug, or a sink): still stop the table and finish the run.
+      impl_->request_abort(std::string("internal error: ") + e.what());
+    }
   }
   return out;
 }

@@ -31,8 +31,8 @@ std::string trim(std::string s) {
 TEST(CliDecode, CountersMatchTheInjectedCorruption) {
   TempDir dir;
   const auto cap = dir.file("cap.bin");
-  const auto made = run({bin("fogrig-make-capture"), cap, "--frames", "5000", "--flip", "7", "--drop", "5",
-                         "--garbage", "4", "--invalid", "3", "--seed", "3"});
+  const auto made = run({bin("fogrig-make-capture"), cap, "--frames", "5000", "--flip", "7",
+                         "--drop", "5", "--garbage", "4", "--invalid", "3", "--seed", "3"});
   ASSERT_EQ(made.exit_code, 0) << made.err;
   const auto csv = dir.file("out.csv");
   const auto r = run({bin("fogrig"), "decode", cap, "--csv", csv});
@@ -50,8 +50,8 @@ TEST(CliDecode, CountersMatchTheInjectedCorruption) {
 TEST(CliDecode, RowsCarryTheConvertedValues) {
   TempDir dir;
   const auto cap = dir.file("cap.bin");
-  ASSERT_EQ(run({bin("fogrig-make-capture"), cap, "--frames", "10", "--rate-dps", "-12.5", "--noise-dps", "0",
-                 "--rotfmt", "rate", "--rate-hz", "100"})
+  ASSERT_EQ(run({bin("fogrig-make-capture"), cap, "--frames", "10", "--rate-dps", "-12.5",
+                 "--noise-dps", "0", "--rotfmt", "rate", "--rate-hz", "100"})
                 .exit_code,
             0);
   const auto r = run({bin("fogrig"), "decode", cap, "--rotfmt", "rate", "--rate-hz", "100"});
@@ -65,8 +65,8 @@ TEST(CliDecode, RowsCarryTheConvertedValues) {
 TEST(CliDecode, DeltaFormatUsesTheDataRate) {
   TempDir dir;
   const auto cap = dir.file("cap.bin");
-  ASSERT_EQ(run({bin("fogrig-make-capture"), cap, "--frames", "10", "--rate-dps", "10", "--noise-dps", "0",
-                 "--rate-hz", "1000"})
+  ASSERT_EQ(run({bin("fogrig-make-capture"), cap, "--frames", "10", "--rate-dps", "10",
+                 "--noise-dps", "0", "--rate-hz", "1000"})
                 .exit_code,
             0);
   // Told the wrong rate, the converted value scales with it: the unit is device state.

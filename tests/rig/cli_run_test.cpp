@@ -53,7 +53,8 @@ table_fault = "abort"
 link_loss = "abort"
 gyro_stall = "abort"
 gyro_unplug = "abort"
-)" + interlocks + R"(
+)" + interlocks +
+         R"(
 [defaults]
 axis = 1
 accel_dps2 = 100.0
@@ -120,11 +121,11 @@ class Mock {
  public:
   explicit Mock(const TempDir& dir) : dir_(dir) {
     write(dir.file("mock.toml"), kMockConfig);
-    child_ = std::make_unique<Child>(Child::spawn(
-        {bin("fogrig-mock"), "--tcp", "127.0.0.1:0", "--fog-pty", dir.file("fog"), "--speed", kSpeed,
-         "--config", dir.file("mock.toml"), "--truth", dir.file("truth.csv"), "--log-level",
-         "warn"},
-        dir.file("mock.err"), /*pipe_stdin=*/true));
+    child_ = std::make_unique<Child>(
+        Child::spawn({bin("fogrig-mock"), "--tcp", "127.0.0.1:0", "--fog-pty", dir.file("fog"),
+                      "--speed", kSpeed, "--config", dir.file("mock.toml"), "--truth",
+                      dir.file("truth.csv"), "--log-level", "warn"},
+                     dir.file("mock.err"), /*pipe_stdin=*/true));
     const auto ready = child_->wait_for_line("READY", 20s);
     if (!ready) return;
     std::istringstream in(*ready);
@@ -147,7 +148,8 @@ class Mock {
       const auto r = run({bin("fogrig"), "table", "status", "--tcp", tcp_, "--json"}, 10s);
       if (r.exit_code == 0) {
         const auto j = nlohmann::json::parse(r.out, nullptr, false);
-        if (!j.is_discarded() && j.contains("axes") && std::abs(j["axes"][0].value("rate_dps", 1.0)) < 1e-6)
+        if (!j.is_discarded() && j.contains("axes") &&
+            std::abs(j["axes"][0].value("rate_dps", 1.0)) < 1e-6)
           return true;
       }
     }
@@ -166,7 +168,8 @@ class Mock {
 
 TEST(CliRun, InvalidPlanIsRefusedWithEveryErrorAndExit2) {
   TempDir dir;
-  fogrig::test::write_file(dir.file("bad.toml"), "name = \"bad\"\nbogus_key = 1\n[[steps]]\nkind = \"warp\"\n");
+  fogrig::test::write_file(dir.file("bad.toml"),
+                           "name = \"bad\"\nbogus_key = 1\n[[steps]]\nkind = \"warp\"\n");
   const auto r = run({bin("fogrig"), "run", dir.file("bad.toml"), "--db", dir.file("x.db")}, 30s);
   EXPECT_EQ(r.exit_code, 2) << r.err;
   EXPECT_NE(r.err.find("bad.toml:2:1"), std::string::npos) << r.err;
@@ -180,10 +183,10 @@ TEST(CliRun, MockLadderMatchesTruthLogAndRecoversCalibration) {
   fogrig::test::write_file(dir.file("plan.toml"), ladder_plan());
   fogrig::test::write_file(dir.file("mock.toml"), kMockConfig);
   const auto db = dir.file("run.db");
-  const auto r = run({bin("fogrig"), "run", dir.file("plan.toml"), "--mock", "--speed", kSpeed,
-                      "--db", db, "--mock-config", dir.file("mock.toml"), "--mock-truth",
-                      dir.file("truth.csv")},
-                     120s);
+  const auto r =
+      run({bin("fogrig"), "run", dir.file("plan.toml"), "--mock", "--speed", kSpeed, "--db", db,
+           "--mock-config", dir.file("mock.toml"), "--mock-truth", dir.file("truth.csv")},
+          120s);
   ASSERT_EQ(r.exit_code, 0) << r.out << r.err;
   EXPECT_NE(r.out.find("completed"), std::string::npos) << r.out;
 
@@ -204,7 +207,9 @@ TEST(CliRun, MockLadderMatchesTruthLogAndRecoversCalibration) {
   const auto truth = read_truth(dir.file("truth.csv"));
   ASSERT_GT(truth.size(), s.size());
   const double bias_dps = kBiasDegH / 3600.0;
-  auto expected = [&](std::size_t row) { return kScaleFactor * truth[row].fog_input_dps + bias_dps; };
+  auto expected = [&](std::size_t row) {
+    return kScaleFactor * truth[row].fog_input_dps + bias_dps;
+  };
   std::optional<std::size_t> k0;
   for (std::size_t k = 0; k + s.size() <= truth.size() && !k0; ++k) {
     if (truth[k].seq != s.device_seq[0]) continue;
@@ -235,7 +240,8 @@ TEST(CliRun, MockLadderMatchesTruthLogAndRecoversCalibration) {
   }
   ASSERT_EQ(segs.size(), 7u);
   fogrig::filters::analysis::CalibrationOptions co;
-  co.earth = fogrig::filters::analysis::EarthRateSetup{45.0, fogrig::filters::analysis::InputAxis::up};
+  co.earth =
+      fogrig::filters::analysis::EarthRateSetup{45.0, fogrig::filters::analysis::InputAxis::up};
   const auto cal = fogrig::filters::analysis::calibrate(segs, co);
   EXPECT_NEAR(cal.scale_factor, kScaleFactor, 2e-6);
   EXPECT_NEAR(cal.bias_deg_h, kBiasDegH, 0.2);
@@ -254,10 +260,10 @@ struct Running {
     if (mock->tcp().empty()) return false;
     fogrig::test::write_file(dir.file("plan.toml"), plan_text);
     db = dir.file("run.db");
-    fogrig = std::make_unique<Child>(Child::spawn(
-        {bin("fogrig"), "run", dir.file("plan.toml"), "--table", mock->tcp(), "--gyro", mock->fog(),
-         "--speed", kSpeed, "--db", db},
-        dir.file("fogrig.err")));
+    fogrig = std::make_unique<Child>(
+        Child::spawn({bin("fogrig"), "run", dir.file("plan.toml"), "--table", mock->tcp(), "--gyro",
+                      mock->fog(), "--speed", kSpeed, "--db", db},
+                     dir.file("fogrig.err")));
     return fogrig->wait_for_line(at_step, 60s).has_value();
   }
   std::string err() const { return fogrig::test::read_file(dir.file("fogrig.err")); }

@@ -31,6 +31,10 @@ tcp = "127.0.0.1:1502"
 [devices.gyro]
 port = "/dev/fake-gyro"
 rate_hz = 100
+[mounting]
+input_axis = 1
+orientation = "up"
+latitude_deg = 45.0
 [limits.axis1]
 max_rate_dps = 100.0
 max_accel_dps2 = 100.0
