@@ -201,7 +201,7 @@ void run_plan(RunArgs a, Context& ctx) {
 
   const auto& o = *outcome;
   std::printf(
-      "run %lld %s%s%s\n  samples stored %llu, frames lost %llu, steps completed %llu/%zu, "
+      "summary: run %lld %s%s%s\n  samples stored %llu, frames lost %llu, steps completed %llu/%zu, "
       "wall time %.1f s, table stop %s\n",
       static_cast<long long>(o.run_id), store::to_string(o.status), o.reason.empty() ? "" : ": ",
       o.reason.c_str(), static_cast<unsigned long long>(o.samples_stored),
