@@ -222,12 +222,23 @@ class Runner::Impl : public std::enable_shared_from_this<Runner::Impl> {
   void connect() {
     const auto& tl = plan_.devices.table;
     std::vector<Op> ops;
-    ops.push_back([this](auto d) { gyro_.async_configure(std::move(d)); });
+    ops.push_back([this](auto d) {
+      stage_ = "gyro " + plan_.devices.gyro.port;
+      gyro_.async_configure(std::move(d));
+    });
     ops.push_back([this](auto d) {
       event("connect", Severity::info, "gyro configured; connecting to the table");
+      const auto& t = plan_.devices.table;
+      stage_ = t.transport == plan::TableTransport::tcp
+                   ? "table tcp://" + t.host + ":" + std::to_string(t.port)
+                   : "table rtu:" + t.device;
       table_.async_configure(std::move(d));
     });
-    ops.push_back([this](auto d) { table_.async_activate(std::move(d)); });
+    ops.push_back([this](auto d) {
+      table_connected_ = true;
+      stage_ += " (activate: remote control)";
+      table_.async_activate(std::move(d));
+    });
     for (const int a : axes_) {
       const auto& L = plan_.axis_limits(a);
       tt::AxisLimits lim;
@@ -249,11 +260,16 @@ class Runner::Impl : public std::enable_shared_from_this<Runner::Impl> {
     add_enable_ops(ops);
     ops.push_back(
         [this](auto d) { table_.async_set_watchdog(plan_.devices.table.watchdog, std::move(d)); });
-    ops.push_back([this](auto d) { gyro_.async_activate(std::move(d)); });
+    ops.push_back([this](auto d) {
+      stage_ = "gyro " + plan_.devices.gyro.port + " (start streaming)";
+      gyro_.async_activate(std::move(d));
+    });
     auto self = shared_from_this();
     chain(std::move(ops), [self](std::error_code ec) {
       if (self->stopping()) return;
-      if (ec) return self->finish(RunStatus::aborted, "connect failed: " + ec.message());
+      if (ec)
+        return self->finish(RunStatus::aborted,
+                            "connect failed: " + self->stage_ + ": " + ec.message());
       self->event("connect", Severity::info, "table active, axes enabled, gyro streaming");
       self->state_ = State::running;
       self->start_step();
@@ -1020,6 +1036,7 @@ class Runner::Impl : public std::enable_shared_from_this<Runner::Impl> {
     out.last_completed_step = last_completed_step_;
     out.wall_s = std::chrono::duration<double>(Clock::now() - t0_).count();
     out.table_stopped_verified = stop_verified_;
+    out.table_connected = table_connected_;
     publish_counters();
     for (auto* k : opt_.sinks) k->on_run_finished(store::to_string(status_), reason_);
     detach();
@@ -1145,6 +1162,8 @@ class Runner::Impl : public std::enable_shared_from_this<Runner::Impl> {
   std::optional<std::size_t> last_completed_step_;
   std::uint64_t stalls_ = 0, unplugs_ = 0, table_errors_ = 0;
   std::uint64_t ticks_ = 0;
+  std::string stage_;
+  bool table_connected_ = false;
   std::vector<store::Event> deferred_events_;
 
   friend class Runner;

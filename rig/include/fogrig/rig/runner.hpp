@@ -82,6 +82,8 @@ struct RunOutcome {
   double wall_s = 0.0;
   /// The table was read back stopped at the end (false: the link did not allow it).
   bool table_stopped_verified = false;
+  /// The table's link was opened (false: the run ended before it was, nothing moved).
+  bool table_connected = false;
 };
 
 class Runner {
