@@ -257,6 +257,41 @@ TEST(Runner, StallWithPausePolicyRepeatsTheStepAndCompletes) {
   b.expect_all_stored(o);
 }
 
+TEST(Runner, LinkLossWithPausePolicyWaitsForTheLinkAndRepeatsTheStep) {
+  Bench b(plan_text());
+  b.p.interlocks.link_loss = plan::Reaction::pause;
+  bool lost = false;
+  boost::asio::steady_timer t(b.io);
+  b.gyro.before_frame = [&](std::uint64_t n) {
+    if (n == 480 && !lost) {
+      lost = true;
+      b.table.lose_link();
+      t.expires_after(30ms);
+      t.async_wait([&](boost::system::error_code) { b.table.restore_link(); });
+    }
+  };
+  const auto o = b.run();
+  ASSERT_EQ(o.status, store::RunStatus::completed) << o.reason;
+  EXPECT_TRUE(has_event(b.st, o.run_id, "pause", "table link loss"));
+  EXPECT_TRUE(has_event(b.st, o.run_id, "interlock", "table link loss cleared"));
+  EXPECT_TRUE(has_event(b.st, o.run_id, "resume"));
+  EXPECT_EQ(b.st.segments(o.run_id).size(), b.p.steps.size() + 1);
+  b.expect_all_stored(o);
+}
+
+TEST(Runner, PauseThatDoesNotClearAbortsAfterThePauseTimeout) {
+  Bench b(plan_text());
+  b.p.interlocks.gyro_unplug = plan::Reaction::pause;
+  b.p.interlocks.pause_timeout = fogrig::Seconds(2.0);  // 40 ms at speed 50
+  b.gyro.before_frame = [&](std::uint64_t n) {
+    if (n == 300) b.gyro.unplug();
+  };
+  const auto o = b.run();
+  b.expect_aborted(o, "paused for longer than");
+  EXPECT_NE(o.reason.find("gyro unplug"), std::string::npos) << o.reason;
+  b.expect_all_stored(o);
+}
+
 TEST(Runner, MissingFramesAreGapEventsAndNaNForTheFilters) {
   Bench b(plan_text());
   b.gyro.before_frame = [&](std::uint64_t n) {
