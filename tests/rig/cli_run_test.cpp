@@ -41,6 +41,7 @@ settle_time_ms = 200
 [devices.gyro]
 port = "/dev/null"
 rate_hz = 100
+stall_timeout_ms = 2000     # wall clock: a loaded CI host must not look like a stalled gyro
 [mounting]
 input_axis = 1
 orientation = "up"
