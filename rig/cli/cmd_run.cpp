@@ -201,15 +201,16 @@ void run_plan(RunArgs a, Context& ctx) {
 
   const auto& o = *outcome;
   std::printf(
-      "summary: run %lld %s%s%s\n  samples stored %llu, frames lost %llu, steps completed %llu/%zu, "
+      "summary: run %lld %s%s%s\n  samples stored %llu, frames lost %llu, steps completed "
+      "%llu/%zu, "
       "wall time %.1f s, table stop %s\n",
       static_cast<long long>(o.run_id), store::to_string(o.status), o.reason.empty() ? "" : ": ",
       o.reason.c_str(), static_cast<unsigned long long>(o.samples_stored),
       static_cast<unsigned long long>(o.frames_lost),
       static_cast<unsigned long long>(o.steps_completed), p.steps.size() - ro.first_step, o.wall_s,
       o.table_stopped_verified ? "verified"
-      : o.table_connected        ? "NOT verified (see the events)"
-                                 : "not needed (never connected)");
+      : o.table_connected      ? "NOT verified (see the events)"
+                               : "not needed (never connected)");
   std::printf("  look at it: fogrig show %lld --db %s\n", static_cast<long long>(o.run_id),
               a.db.c_str());
   std::fflush(stdout);

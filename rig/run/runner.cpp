@@ -297,7 +297,8 @@ class Runner::Impl : public std::enable_shared_from_this<Runner::Impl> {
     const auto& s = step();
     ++step_generation_;
     step_start_index_ = next_index_;
-    if (s.kind != StepKind::dwell && s.kind != StepKind::wait) commanded_dps_ = s.input_axis_rate.value;
+    if (s.kind != StepKind::dwell && s.kind != StepKind::wait)
+      commanded_dps_ = s.input_axis_rate.value;
     phase_ = "command";
     step_phase_ = StepPhase::command;
 

@@ -272,7 +272,8 @@ TEST(Runner, LinkLossWithPausePolicyWaitsForTheLinkAndRepeatsTheStep) {
   };
   const auto o = b.run();
   ASSERT_EQ(o.status, store::RunStatus::completed) << o.reason;
-  EXPECT_TRUE(has_event(b.st, o.run_id, "pause", "table link loss"));
+  EXPECT_TRUE(has_event(b.st, o.run_id, "interlock", "table link loss -> pause"));
+  EXPECT_TRUE(has_event(b.st, o.run_id, "pause", "LINK_DOWN"));
   EXPECT_TRUE(has_event(b.st, o.run_id, "interlock", "table link loss cleared"));
   EXPECT_TRUE(has_event(b.st, o.run_id, "resume"));
   EXPECT_EQ(b.st.segments(o.run_id).size(), b.p.steps.size() + 1);
