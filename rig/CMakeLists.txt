@@ -62,3 +62,11 @@ target_sources(fogrig_rig PRIVATE
   cli/cmd_segments.cpp
   cli/cmd_refilter.cpp)
 target_link_libraries(fogrig_rig PUBLIC nlohmann_json::nlohmann_json)
+# run/ (the runner: state machine, interlocks, live filters, terminal progress) and `fogrig run`.
+target_sources(fogrig_rig PRIVATE
+  run/runner.cpp
+  run/filter_pipeline.cpp
+  run/progress_sink.cpp
+  cli/mock_bench.cpp
+  cli/cmd_run.cpp)
+target_link_libraries(fogrig_rig PRIVATE fogrig::version)

@@ -50,5 +50,6 @@ void add_export_command(CLI::App& app, Context& ctx);
 void add_recover_command(CLI::App& app, Context& ctx);
 void add_segments_command(CLI::App& app, Context& ctx);
 void add_refilter_command(CLI::App& app, Context& ctx);
+void add_run_command(CLI::App& app, Context& ctx);
 
 }  // namespace fogrig::cli

@@ -19,6 +19,7 @@ void register_commands(CLI::App& app, Context& ctx) {
   add_recover_command(app, ctx);
   add_segments_command(app, ctx);
   add_refilter_command(app, ctx);
+  add_run_command(app, ctx);
 }
 
 }  // namespace fogrig::cli
