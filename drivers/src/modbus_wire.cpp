@@ -3,14 +3,18 @@
 #include <modbus/modbus.h>
 
 #include <cerrno>
+#include <chrono>
 #include <cmath>
 #include <string>
+#include <thread>
 
 #include "fogrig/drivers/errc.hpp"
 #include "modbus_error.hpp"
 
 namespace fogrig::drivers {
 namespace {
+
+constexpr int kBusyRetries = 3;  // SERVER DEVICE BUSY replies absorbed per request
 
 using Clock = std::chrono::steady_clock;
 
@@ -54,16 +58,45 @@ std::error_code Wire::ensure_open() const {
 template <class F>
 std::error_code Wire::call(F&& f, int attempts) {
   if (auto ec = ensure_open()) return ec;
+  int busy = 0;
   for (int attempt = 1;; ++attempt) {
+    keep_alive();
     errno = 0;
     const int rc = f();
     if (rc != -1) return {};
     const int err = errno;  // per-thread: capture before anything else runs
     const auto ec = modbus_error(err);
+    // SERVER DEVICE BUSY: the request was not executed, so asking again is safe for any request
+    // (what the Modbus spec asks of a client); bounded, with a short back-off, so a controller
+    // that stays busy still fails the request.
+    if (modbus_exception_code(err) == MODBUS_EXCEPTION_SLAVE_OR_SERVER_BUSY &&
+        busy < kBusyRetries) {
+      ++busy;
+      --attempt;
+      std::this_thread::sleep_for(std::chrono::milliseconds(2 * busy));
+      continue;
+    }
     // A late reply to a timed-out request would be read as the answer to the next one.
     if (retryable(ec)) modbus_flush(ctx_);
     if (attempt >= attempts || !retryable(ec)) return ec;
   }
+}
+
+std::error_code Wire::write_heartbeat(int attempts) {
+  const auto w = tt::heartbeat_write(++heartbeat_);
+  in_keepalive_ = true;  // this request is the heartbeat: no keep-alive before it
+  const auto ec =
+      call([&] { return modbus_write_register(ctx_, w.address, w.values[0]); }, attempts);
+  in_keepalive_ = false;
+  if (!ec) last_heartbeat_ = Clock::now();
+  return ec;
+}
+
+void Wire::keep_alive() {
+  if (in_keepalive_ || keepalive_.count() == 0 || ctx_ == nullptr) return;
+  if (Clock::now() - last_heartbeat_ < keepalive_) return;
+  // A failure here shows again in the request that follows, which reports it.
+  (void)write_heartbeat(1);
 }
 
 std::error_code Wire::read_input(std::uint16_t addr, int count, std::uint16_t* out) {
@@ -157,7 +190,9 @@ Snapshot Wire::connect_and_read() {
 
 PollResult Wire::poll(std::optional<std::uint16_t> heartbeat) {
   PollResult r;
-  if (heartbeat) r.ec = write(tt::heartbeat_write(*heartbeat), read_attempts());
+  // The heartbeat counter is the wire's own (keep_alive() writes it too); the caller's value
+  // only asks for one.
+  if (heartbeat) r.ec = write_heartbeat(read_attempts());
   if (!r.ec) r.ec = read_all(r.telemetry);
   return r;
 }
@@ -351,6 +386,8 @@ CommandResult Wire::set_watchdog(std::uint16_t watchdog_ms) {
   CommandResult r;
   if ((r.ec = write(tt::watchdog_write(watchdog_ms), read_attempts()))) return r;
   r.sent = true;
+  keepalive_ = std::chrono::milliseconds(watchdog_ms / 4);
+  last_heartbeat_ = Clock::now();
   return r;
 }
 

@@ -96,6 +96,12 @@ class Wire {
   std::error_code pulse(std::uint16_t address, std::uint16_t base, std::uint16_t bits, int attempts,
                         int read_axis_no, CommandResult& r);
   [[nodiscard]] int read_attempts() const noexcept { return 1 + opt_.read_retries; }
+  /// Writes the next HEARTBEAT value (one attempt).
+  std::error_code write_heartbeat(int attempts);
+  /// Before any request: a heartbeat when a quarter of the table's watchdog has passed since the
+  /// last one, so a slow link (every reply late, but within the timeout) or a long command
+  /// sequence never lets the watchdog trip between two polls.
+  void keep_alive();
 
   TurntableEndpoint ep_;
   TurntableOptions opt_;
@@ -105,6 +111,10 @@ class Wire {
   std::uint16_t sys_control_ = 0;
   std::array<std::uint16_t, tt::kAxisCount> axis_control_{};
   std::array<tt::AxisHolding, tt::kAxisCount> holding_{};  // user limits as the table holds them
+  std::chrono::milliseconds keepalive_{0};                 // watchdog / 4; 0: the watchdog is off
+  std::chrono::steady_clock::time_point last_heartbeat_{};
+  std::uint16_t heartbeat_ = 0;
+  bool in_keepalive_ = false;
 };
 
 }  // namespace fogrig::drivers

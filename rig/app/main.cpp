@@ -2,6 +2,7 @@
 // can do is a subcommand registered in rig/cli.
 #include <CLI/CLI.hpp>
 
+#include <csignal>
 #include <cstdio>
 #include <exception>
 #include <string>
@@ -14,11 +15,15 @@
 #include "fogrig/rig/version.hpp"
 
 int main(int argc, char** argv) {
+  // A file-size limit (or a full quota) must surface as a write error (EFBIG) that the run
+  // store reports and the runner turns into a safe abort, not as a signal that kills fogrig
+  // with the table moving.
+  std::signal(SIGXFSZ, SIG_IGN);
   CLI::App app{"fogrig: hardware-in-the-loop rig controller for fiber optic gyroscope calibration",
                "fogrig"};
   app.require_subcommand(1);
-  app.set_version_flag("--version",
-                       std::string("fogrig ") + fogrig::version() + " (git " + fogrig::git_revision() + ")");
+  app.set_version_flag("--version", std::string("fogrig ") + fogrig::version() + " (git " +
+                                        fogrig::git_revision() + ")");
   app.footer("Run `fogrig <command> --help` for the options of a command.");
 
   fogrig::cli::Context ctx;
