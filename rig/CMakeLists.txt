@@ -49,3 +49,6 @@ if(FOGRIG_BUILD_FUZZERS AND CMAKE_CXX_COMPILER_ID STREQUAL "Clang")
   target_link_options(fuzz_plan_loader PRIVATE -fsanitize=fuzzer)
   set_target_properties(fuzz_plan_loader PROPERTIES RUNTIME_OUTPUT_DIRECTORY ${PROJECT_BINARY_DIR}/bin)
 endif()
+
+# serve/: the web monitor, `fogrig serve` and `fogrig report` (issue 8).
+include(serve/serve.cmake)

@@ -17,6 +17,8 @@ void register_commands(CLI::App& app, Context& ctx) {
   add_show_command(app, ctx);
   add_export_command(app, ctx);
   add_recover_command(app, ctx);
+  add_serve_command(app, ctx);
+  add_report_command(app, ctx);
 }
 
 }  // namespace fogrig::cli

@@ -6,6 +6,7 @@
 
 #include <memory>
 #include <string>
+#include <vector>
 
 #include "fogrig/rig/run_store.hpp"
 
@@ -26,6 +27,12 @@ void require_run(rig::store::RunStore& store, rig::store::RunId run);
 
 /// Run metadata as JSON (without the plan and profile texts unless `with_texts`).
 nlohmann::json run_json(const rig::store::RunInfo& r, bool with_texts);
+
+/// The JSON forms `fogrig show --json` prints (and the monitor's /api/runs/{id} serves).
+nlohmann::json segment_json(const rig::store::Segment& s);
+nlohmann::json event_json(const rig::store::StoredEvent& e);
+nlohmann::json counters_json(const rig::store::RunCounters& c);
+nlohmann::json filters_json(const std::vector<rig::store::FilterInfo>& filters);
 
 /// A stored ISO 8601 UTC time as "YYYY-MM-DD HH:MM:SS".
 std::string display_time(const std::string& iso);

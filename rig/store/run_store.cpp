@@ -768,6 +768,87 @@ FilteredColumns RunStore::filtered(RunId run, const std::string& filter, SampleR
   return c;
 }
 
+std::optional<std::int64_t> RunStore::last_sample_index(RunId run) {
+  std::lock_guard lk(mutex_);
+  require_run(*db_, run);
+  SQLite::Statement q(*db_, "SELECT max(sample_index) FROM samples WHERE run_id = ?");
+  q.bind(1, static_cast<std::int64_t>(run));
+  if (!q.executeStep() || q.getColumn(0).isNull()) return std::nullopt;
+  return q.getColumn(0).getInt64();
+}
+
+std::optional<std::int64_t> RunStore::first_sample_at(RunId run, std::int64_t t_ns) {
+  const auto last = last_sample_index(run);
+  if (!last) return std::nullopt;
+  std::lock_guard lk(mutex_);
+  SQLite::Statement q(*db_, "SELECT t_ns FROM samples WHERE run_id = ? AND sample_index = ?");
+  const auto t_at = [&](std::int64_t i) {
+    q.reset();
+    q.bind(1, static_cast<std::int64_t>(run));
+    q.bind(2, i);
+    return q.executeStep() ? q.getColumn(0).getInt64() : INT64_MIN;  // holes: treat as early
+  };
+  if (t_at(*last) < t_ns) return std::nullopt;
+  std::int64_t lo = 0, hi = *last;  // invariant: t(hi) >= t_ns
+  while (lo < hi) {
+    const std::int64_t mid = lo + (hi - lo) / 2;
+    if (t_at(mid) >= t_ns)
+      hi = mid;
+    else
+      lo = mid + 1;
+  }
+  return lo;
+}
+
+namespace {
+Envelope read_envelope(SQLite::Statement& q, SampleRange range, std::int64_t w, bool with_t) {
+  Envelope e;
+  e.first = range.first;
+  e.bucket_samples = w;
+  while (q.executeStep()) {
+    e.bucket.push_back(q.getColumn(0).getInt64());
+    if (with_t) e.t_ns.push_back(q.getColumn(1).getInt64());
+    e.count.push_back(q.getColumn(2).getInt64());
+    e.min.push_back(detail::real_or_nan(q.getColumn(3)));
+    e.max.push_back(detail::real_or_nan(q.getColumn(4)));
+    e.mean.push_back(detail::real_or_nan(q.getColumn(5)));
+  }
+  return e;
+}
+}  // namespace
+
+Envelope RunStore::sample_envelope(RunId run, SampleRange range, std::int64_t bucket_samples) {
+  if (bucket_samples < 1) fail(store_errc::bad_input, "bucket_samples < 1");
+  std::lock_guard lk(mutex_);
+  require_run(*db_, run);
+  SQLite::Statement q(*db_,
+                      "SELECT (sample_index - ?1) / ?2 AS b, min(t_ns), count(rate_dps), "
+                      "min(rate_dps), max(rate_dps), avg(rate_dps) FROM samples WHERE run_id = ?3 "
+                      "AND sample_index BETWEEN ?1 AND ?4 GROUP BY b ORDER BY b");
+  q.bind(1, static_cast<std::int64_t>(range.first));
+  q.bind(2, bucket_samples);
+  q.bind(3, static_cast<std::int64_t>(run));
+  q.bind(4, static_cast<std::int64_t>(range.last));
+  return read_envelope(q, range, bucket_samples, true);
+}
+
+Envelope RunStore::filtered_envelope(RunId run, const std::string& filter, SampleRange range,
+                                     std::int64_t bucket_samples) {
+  if (bucket_samples < 1) fail(store_errc::bad_input, "bucket_samples < 1");
+  std::lock_guard lk(mutex_);
+  require_run(*db_, run);
+  SQLite::Statement q(*db_,
+                      "SELECT (sample_index - ?1) / ?2 AS b, 0, count(value), min(value), "
+                      "max(value), avg(value) FROM filtered_samples WHERE run_id = ?3 AND "
+                      "filter = ?5 AND sample_index BETWEEN ?1 AND ?4 GROUP BY b ORDER BY b");
+  q.bind(1, static_cast<std::int64_t>(range.first));
+  q.bind(2, bucket_samples);
+  q.bind(3, static_cast<std::int64_t>(run));
+  q.bind(4, static_cast<std::int64_t>(range.last));
+  q.bind(5, filter);
+  return read_envelope(q, range, bucket_samples, false);
+}
+
 std::vector<TableTelemetry> RunStore::telemetry(RunId run) {
   std::lock_guard lk(mutex_);
   require_run(*db_, run);

@@ -15,6 +15,7 @@
 #include <functional>
 #include <memory>
 #include <mutex>
+#include <optional>
 #include <span>
 #include <string>
 #include <vector>
@@ -100,6 +101,19 @@ class RunStore {
   [[nodiscard]] FilteredColumns filtered(RunId run, const std::string& filter,
                                          SampleRange range = {});
   [[nodiscard]] std::vector<TableTelemetry> telemetry(RunId run);
+
+  // ---- decimated reads (the monitor: plots of long runs without loading every row) ----------
+  /// The last sample index of the run, nullopt when it has none (an index lookup).
+  [[nodiscard]] std::optional<std::int64_t> last_sample_index(RunId run);
+  /// The first sample index whose t_ns >= `t_ns` (binary search over the primary key, relying on
+  /// t_ns rising with the index as the recorder writes it); nullopt when every sample is earlier.
+  [[nodiscard]] std::optional<std::int64_t> first_sample_at(RunId run, std::int64_t t_ns);
+  /// Min/max/mean of the raw rate over `range` in buckets of `bucket_samples` indices, computed
+  /// by SQLite (GROUP BY): only the buckets leave the database. bucket_samples >= 1.
+  [[nodiscard]] Envelope sample_envelope(RunId run, SampleRange range, std::int64_t bucket_samples);
+  /// The same for one filter's values (t_ns left empty: align on `bucket` with the raw one).
+  [[nodiscard]] Envelope filtered_envelope(RunId run, const std::string& filter, SampleRange range,
+                                           std::int64_t bucket_samples);
 
   // ---- writing after the run ----------------------------------------------------------------
   /// Adds a filter's values to a stored run (offline re-filtering), in one transaction.

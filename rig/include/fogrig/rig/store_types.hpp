@@ -208,6 +208,19 @@ struct SampleRange {
   std::int64_t last = INT64_MAX;
 };
 
+/// A min/max envelope of one series over equal runs of `bucket_samples` sample indices (the
+/// monitor's plots): bucket b covers sample indices [first + b*bucket_samples, first +
+/// (b+1)*bucket_samples). Buckets without a value are absent.
+struct Envelope {
+  std::int64_t first = 0;           ///< first sample index of bucket 0
+  std::int64_t bucket_samples = 1;  ///< sample indices per bucket (>= 1)
+  std::vector<std::int64_t> bucket;
+  std::vector<std::int64_t> t_ns;   ///< host time of the bucket's first sample (raw only)
+  std::vector<std::int64_t> count;  ///< non-NULL values in the bucket
+  std::vector<double> min, max, mean;
+  [[nodiscard]] std::size_t size() const noexcept { return bucket.size(); }
+};
+
 /// Counts over a stored run (`fogrig show`).
 struct RunCounters {
   std::int64_t samples = 0;

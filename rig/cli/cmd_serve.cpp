@@ -1,0 +1,71 @@
+// `fogrig serve [--db PATH] [--listen 127.0.0.1:8080]`: the web monitor without a live run (runs
+// list, reports, the JSON API); `fogrig run --monitor` serves the same with the live view fed.
+#include <utility>  // before Asio: GCC 12 + C++20
+
+#include <boost/asio/io_context.hpp>
+#include <boost/asio/signal_set.hpp>
+
+#include <csignal>
+#include <cstdio>
+#include <filesystem>
+#include <memory>
+#include <string>
+
+#include "cli.hpp"
+#include "fogrig/rig/monitor.hpp"
+#include "store_options.hpp"
+
+namespace fogrig::cli {
+namespace {
+
+struct ServeOptions {
+  std::string db;
+  std::string listen = "127.0.0.1:8080";
+};
+
+void run_serve(const ServeOptions& o) {
+  if (!std::filesystem::exists(o.db))
+    std::fprintf(stderr,
+                 "fogrig serve: note: no run database at %s yet (the API answers 503 until one "
+                 "is recorded)\n",
+                 o.db.c_str());
+  boost::asio::io_context io;
+  rig::MonitorOptions mo;
+  mo.listen = o.listen;
+  mo.db_path = o.db;
+  std::unique_ptr<rig::Monitor> monitor;
+  try {
+    monitor = std::make_unique<rig::Monitor>(io, mo);
+  } catch (const std::invalid_argument& e) {
+    throw Failure(kExitUsage, e.what());
+  } catch (const std::system_error& e) {
+    throw Failure(kExitFailure, "cannot listen on " + o.listen + ": " + e.code().message());
+  }
+  monitor->start();
+  boost::asio::signal_set signals(io, SIGINT, SIGTERM);
+  signals.async_wait([&](const boost::system::error_code& ec, int) {
+    if (!ec) monitor->stop();
+  });
+  std::printf("READY %s\n", monitor->url().c_str());
+  std::fflush(stdout);
+  io.run();
+}
+
+}  // namespace
+
+void add_serve_command(CLI::App& app, Context&) {
+  auto o = std::make_shared<ServeOptions>();
+  auto* sub = app.add_subcommand(
+      "serve", "Serve the web monitor (runs, reports, JSON API) over a run database");
+  add_db_option(*sub, o->db);
+  sub->add_option("--listen", o->listen,
+                  "HOST:PORT to listen on (loopback by default; port 0 picks a free one)")
+      ->capture_default_str();
+  sub->footer(
+      "Prints \"READY http://HOST:PORT/\" once listening; stops on SIGINT/SIGTERM.\n"
+      "Read-only: only GET is answered. A non-loopback --listen address prints a warning:\n"
+      "the monitor has no authentication. Endpoints: docs/monitor.md.");
+  sub->callback([o] { run_serve(*o); });
+}
+
+}  // namespace fogrig::cli
