@@ -177,10 +177,20 @@ class Monitor::Impl : public std::enable_shared_from_this<Impl> {
       : io(ctx), opt(std::move(o)), acceptor(ctx), timer(ctx), pool(std::move(worker)),
         api(opt.db_path) {
     const auto ep = parse_listen(opt.listen);
-    acceptor.open(ep.protocol());
-    acceptor.set_option(net::socket_base::reuse_address(true));
-    acceptor.bind(ep);
-    acceptor.listen(net::socket_base::max_listen_connections);
+    boost::system::error_code ec;
+    const auto check = [&](const char* what) {
+      if (ec)
+        throw std::system_error(ec.value(), std::system_category(),
+                                std::string(what) + " " + opt.listen);
+    };
+    acceptor.open(ep.protocol(), ec);
+    check("open");
+    acceptor.set_option(net::socket_base::reuse_address(true), ec);
+    check("set_option");
+    acceptor.bind(ep, ec);
+    check("bind");
+    acceptor.listen(net::socket_base::max_listen_connections, ec);
+    check("listen");
     if (!ep.address().is_loopback())
       std::fprintf(stderr,
                    "fogrig monitor: WARNING: listening on %s, not a loopback address: anyone who "
@@ -240,7 +250,7 @@ class WsSession : public std::enable_shared_from_this<WsSession> {
   WsSession(std::shared_ptr<Monitor::Impl> m, tcp::socket socket)
       : m_(std::move(m)), ws_(std::move(socket)) {}
 
-  void start(http::request<http::empty_body> req) {
+  void start(http::request<http::string_body> req) {
     ws_.set_option(websocket::stream_base::timeout::suggested(beast::role_type::server));
     ws_.set_option(websocket::stream_base::decorator([](websocket::response_type& r) {
       r.set(http::field::server, "fogrig-monitor");
@@ -335,7 +345,7 @@ class HttpSession : public std::enable_shared_from_this<HttpSession> {
   void do_read() {
     parser_.emplace();
     parser_->header_limit(16 * 1024);
-    parser_->body_limit(0);  // GET only: no request bodies
+    parser_->body_limit(4096);  // GET only; a small body is read so a POST gets its 405
     stream_.expires_after(std::chrono::seconds(60));
     http::async_read(stream_, buf_, *parser_,
                      [self = shared_from_this()](beast::error_code ec, std::size_t) {
@@ -489,7 +499,7 @@ class HttpSession : public std::enable_shared_from_this<HttpSession> {
   std::shared_ptr<Monitor::Impl> m_;
   beast::tcp_stream stream_;
   beast::flat_buffer buf_;
-  std::optional<http::request_parser<http::empty_body>> parser_;
+  std::optional<http::request_parser<http::string_body>> parser_;
   bool keep_alive_ = true;
   std::optional<http::response<http::empty_body>> chunk_res_;
   std::optional<http::response_serializer<http::empty_body>> chunk_sr_;

@@ -21,11 +21,11 @@ const arg = (name) => {
   if (i < 0 || i + 1 >= process.argv.length) throw new Error(`browser_test: missing ${name}`);
   return process.argv[i + 1];
 };
-const binDir = arg('--bin');
-const modules = arg('--modules');
+const binDir = path.resolve(arg('--bin'));
+const modules = path.resolve(arg('--modules'));
 const chromiumPath = arg('--chromium');
-const source = arg('--source');
-const artifacts = arg('--artifacts');
+const source = path.resolve(arg('--source'));
+const artifacts = path.resolve(arg('--artifacts'));
 const require = createRequire(path.join(modules, 'noop.js'));
 const { chromium } = require('playwright-core');
 const bin = (n) => path.join(binDir, n);

@@ -308,7 +308,9 @@ TEST(Monitor, AStalledClientDropsOldestAndBlocksNobody) {
   std::int64_t last_b = -1;
   // Big updates (2000 buckets of ~100 bytes each) fill the stalled client's socket buffers within
   // a few periods; the producer keeps feeding, the reader keeps receiving the newest data.
-  for (int round = 0; round < 40; ++round) {
+  int rounds = 0;
+  for (; rounds < 80 && (rounds < 5 || s.stats().messages_dropped == 0); ++rounds) {
+    const int round = rounds;
     s.on_io([&] { feed(s.monitor(), next, 2000); });
     next += 2000;
     for (;;) {
