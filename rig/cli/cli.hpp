@@ -48,6 +48,8 @@ void add_runs_command(CLI::App& app, Context& ctx);
 void add_show_command(CLI::App& app, Context& ctx);
 void add_export_command(CLI::App& app, Context& ctx);
 void add_recover_command(CLI::App& app, Context& ctx);
+void add_segments_command(CLI::App& app, Context& ctx);
+void add_refilter_command(CLI::App& app, Context& ctx);
 void add_serve_command(CLI::App& app, Context& ctx);
 void add_report_command(CLI::App& app, Context& ctx);
 
