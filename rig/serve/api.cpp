@@ -37,8 +37,8 @@ double parse_double(const std::string& key, std::string_view s) {
   double v = 0.0;
   const auto [p, ec] = std::from_chars(s.data(), s.data() + s.size(), v);
   if (s.empty() || ec != std::errc{} || p != s.data() + s.size() || !std::isfinite(v))
-    throw BadRequest{400, "query parameter " + key + ": not a finite number: '" +
-                              std::string(s) + "'"};
+    throw BadRequest{400,
+                     "query parameter " + key + ": not a finite number: '" + std::string(s) + "'"};
   return v;
 }
 
@@ -78,7 +78,9 @@ std::vector<std::string_view> split_path(std::string_view p) {
   return parts;
 }
 
-ojson nullable(double v) { return std::isfinite(v) ? ojson(v) : ojson(nullptr); }
+ojson nullable(double v) {
+  return std::isfinite(v) ? ojson(v) : ojson(nullptr);
+}
 
 std::string csv_number(double v) {
   if (!std::isfinite(v)) return {};
@@ -131,7 +133,8 @@ Api::Api(std::string db_path) : db_path_(std::move(db_path)) {}
 Api::~Api() = default;
 
 store::RunStore& Api::db() {
-  if (!store_) store_ = std::make_unique<store::RunStore>(db_path_, store::RunStore::Open::existing);
+  if (!store_)
+    store_ = std::make_unique<store::RunStore>(db_path_, store::RunStore::Open::existing);
   return *store_;
 }
 
@@ -188,8 +191,8 @@ Response Api::route(std::string_view path, std::string_view query) {
         if (q.count("max_points")) {
           const auto mp = parse_id(q.at("max_points"));
           if (!mp || *mp < 2 || *mp > kMaxMaxPoints)
-            throw BadRequest{400, "max_points must be an integer in [2, " +
-                                      std::to_string(kMaxMaxPoints) + "]"};
+            throw BadRequest{
+                400, "max_points must be an integer in [2, " + std::to_string(kMaxMaxPoints) + "]"};
           max_points = *mp;
         }
         if (from && *from < 0.0) throw BadRequest{400, "from must be >= 0 s"};
@@ -315,8 +318,7 @@ Response Api::samples_csv(store::RunId run) {
   const auto last = s.last_sample_index(run).value_or(-1);
   Response r;
   r.content_type = "text/csv; charset=utf-8";
-  r.content_disposition =
-      "attachment; filename=\"run-" + std::to_string(run) + "-samples.csv\"";
+  r.content_disposition = "attachment; filename=\"run-" + std::to_string(run) + "-samples.csv\"";
   struct State {
     std::int64_t next = 0;
     bool header = true;
@@ -345,10 +347,9 @@ Response Api::samples_csv(store::RunId run) {
     char buf[160];
     for (std::size_t i = 0; i < c.size(); ++i) {
       std::snprintf(buf, sizeof buf, "%lld,%.9f,%s,%s,%d,%d",
-                    static_cast<long long>(c.sample_index[i]),
-                    static_cast<double>(c.t_ns[i]) / 1e9, csv_number(c.rate_dps[i]).c_str(),
-                    csv_number(c.temperature_c[i]).c_str(), (c.status[i] & 0x04) ? 1 : 0,
-                    static_cast<int>(c.suspect[i]));
+                    static_cast<long long>(c.sample_index[i]), static_cast<double>(c.t_ns[i]) / 1e9,
+                    csv_number(c.rate_dps[i]).c_str(), csv_number(c.temperature_c[i]).c_str(),
+                    (c.status[i] & 0x04) ? 1 : 0, static_cast<int>(c.suspect[i]));
       out += buf;
       for (std::size_t f = 0; f < fc.size(); ++f) {
         auto& k = pos[f];

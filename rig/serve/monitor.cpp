@@ -74,7 +74,9 @@ tcp::endpoint parse_listen(const std::string& s) {
   return {addr, static_cast<unsigned short>(p)};
 }
 
-ojson finite(double v) { return std::isfinite(v) ? ojson(v) : ojson(nullptr); }
+ojson finite(double v) {
+  return std::isfinite(v) ? ojson(v) : ojson(nullptr);
+}
 
 struct RawBucket {
   std::int64_t b = 0;
@@ -131,11 +133,16 @@ ojson axis_json(const LiveAxis& a) {
 }
 
 ojson progress_json(const LiveProgress& p) {
-  return {{"step_index", p.step_index},       {"step_count", p.step_count},
-          {"step", p.step},                   {"phase", p.phase},
-          {"axis", p.axis},                   {"commanded_dps", finite(p.commanded_dps)},
-          {"measured_dps", finite(p.measured_dps)}, {"step_left_s", finite(p.step_left_s)},
-          {"run_left_s", finite(p.run_left_s)}, {"run_elapsed_s", finite(p.run_elapsed_s)}};
+  return {{"step_index", p.step_index},
+          {"step_count", p.step_count},
+          {"step", p.step},
+          {"phase", p.phase},
+          {"axis", p.axis},
+          {"commanded_dps", finite(p.commanded_dps)},
+          {"measured_dps", finite(p.measured_dps)},
+          {"step_left_s", finite(p.step_left_s)},
+          {"run_left_s", finite(p.run_left_s)},
+          {"run_elapsed_s", finite(p.run_elapsed_s)}};
 }
 
 ojson counters_json(const LiveCounters& c) {
@@ -156,10 +163,8 @@ ojson counters_json(const LiveCounters& c) {
 }
 
 ojson event_json(const LiveEvent& e) {
-  return {{"t_s", finite(e.t_s)},
-          {"kind", e.kind},
-          {"severity", e.severity},
-          {"message", e.message}};
+  return {
+      {"t_s", finite(e.t_s)}, {"kind", e.kind}, {"severity", e.severity}, {"message", e.message}};
 }
 
 using Message = std::shared_ptr<const std::string>;
@@ -174,7 +179,11 @@ class HttpSession;
 class Monitor::Impl : public std::enable_shared_from_this<Impl> {
  public:
   Impl(net::io_context& ctx, MonitorOptions o, std::shared_ptr<net::thread_pool> worker)
-      : io(ctx), opt(std::move(o)), acceptor(ctx), timer(ctx), pool(std::move(worker)),
+      : io(ctx),
+        opt(std::move(o)),
+        acceptor(ctx),
+        timer(ctx),
+        pool(std::move(worker)),
         api(opt.db_path) {
     const auto ep = parse_listen(opt.listen);
     boost::system::error_code ec;
@@ -252,9 +261,8 @@ class WsSession : public std::enable_shared_from_this<WsSession> {
 
   void start(http::request<http::string_body> req) {
     ws_.set_option(websocket::stream_base::timeout::suggested(beast::role_type::server));
-    ws_.set_option(websocket::stream_base::decorator([](websocket::response_type& r) {
-      r.set(http::field::server, "fogrig-monitor");
-    }));
+    ws_.set_option(websocket::stream_base::decorator(
+        [](websocket::response_type& r) { r.set(http::field::server, "fogrig-monitor"); }));
     ws_.async_accept(req, [self = shared_from_this()](beast::error_code ec) {
       if (ec) return;
       self->m_->add_client(self);
@@ -350,8 +358,8 @@ class HttpSession : public std::enable_shared_from_this<HttpSession> {
     http::async_read(stream_, buf_, *parser_,
                      [self = shared_from_this()](beast::error_code ec, std::size_t) {
                        if (ec) {
-                         if (ec != http::error::end_of_stream && ec != net::error::operation_aborted &&
-                             ec != beast::error::timeout) {
+                         if (ec != http::error::end_of_stream &&
+                             ec != net::error::operation_aborted && ec != beast::error::timeout) {
                            // unparseable request: answer 400 and close
                            self->keep_alive_ = false;
                            self->reply(serve::error_response(400, "bad request: " + ec.message()));
@@ -482,10 +490,9 @@ class HttpSession : public std::enable_shared_from_this<HttpSession> {
   void write_piece(std::optional<std::string> piece) {
     stream_.expires_after(std::chrono::seconds(60));
     if (!piece) {
-      net::async_write(stream_, http::make_chunk_last(),
-                       [self = shared_from_this()](beast::error_code, std::size_t) {
-                         self->close();
-                       });
+      net::async_write(
+          stream_, http::make_chunk_last(),
+          [self = shared_from_this()](beast::error_code, std::size_t) { self->close(); });
       return;
     }
     piece_ = std::move(*piece);
@@ -699,7 +706,9 @@ void Monitor::Impl::trim_history() {
 
 namespace {
 // The API worker: one thread, so the Api (and its RunStore) is used by one thread at a time.
-std::shared_ptr<net::thread_pool> make_pool() { return std::make_shared<net::thread_pool>(1); }
+std::shared_ptr<net::thread_pool> make_pool() {
+  return std::make_shared<net::thread_pool>(1);
+}
 }  // namespace
 
 Monitor::Monitor(net::io_context& io, MonitorOptions options) {
@@ -719,9 +728,15 @@ Monitor::~Monitor() {
   impl_->pool->join();
 }
 
-void Monitor::start() { impl_->start(); }
-void Monitor::stop() { impl_->stop(); }
-std::uint16_t Monitor::port() const { return impl_->acceptor.local_endpoint().port(); }
+void Monitor::start() {
+  impl_->start();
+}
+void Monitor::stop() {
+  impl_->stop();
+}
+std::uint16_t Monitor::port() const {
+  return impl_->acceptor.local_endpoint().port();
+}
 
 std::string Monitor::url() const {
   const auto ep = impl_->acceptor.local_endpoint();
@@ -730,7 +745,9 @@ std::string Monitor::url() const {
   return "http://" + host + ":" + std::to_string(ep.port()) + "/";
 }
 
-MonitorStats Monitor::stats() const { return impl_->stats; }
+MonitorStats Monitor::stats() const {
+  return impl_->stats;
+}
 
 void Monitor::on_run_started(const LiveRunInfo& info) {
   auto& m = *impl_;

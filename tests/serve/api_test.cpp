@@ -47,8 +47,12 @@ class ApiTest : public ::testing::Test {
 TempDir* ApiTest::dir_ = nullptr;
 std::string ApiTest::db_;
 
-double vmin(const std::vector<double>& v) { return *std::min_element(v.begin(), v.end()); }
-double vmax(const std::vector<double>& v) { return *std::max_element(v.begin(), v.end()); }
+double vmin(const std::vector<double>& v) {
+  return *std::min_element(v.begin(), v.end());
+}
+double vmax(const std::vector<double>& v) {
+  return *std::max_element(v.begin(), v.end());
+}
 
 }  // namespace
 
@@ -122,7 +126,8 @@ TEST_F(ApiTest, TimeRangeSelectsSamplesInsideIt) {
   store::RunStore s(db_, store::RunStore::Open::existing);
   const auto all = s.samples(1);
   const auto j = get(api, "/api/runs/1/samples?from=10&to=20.5&max_points=100000");
-  const auto first = j["first_index"].get<std::int64_t>(), last = j["last_index"].get<std::int64_t>();
+  const auto first = j["first_index"].get<std::int64_t>(),
+             last = j["last_index"].get<std::int64_t>();
   EXPECT_GE(all.t_ns[first], 10'000'000'000);
   EXPECT_LT(all.t_ns[first - 1], 10'000'000'000);
   EXPECT_LE(all.t_ns[last], 20'500'000'000);
@@ -201,7 +206,8 @@ TEST_F(ApiTest, SamplesCsvStreamsEveryRow) {
   }
   EXPECT_GT(pieces, 1);
   EXPECT_EQ(static_cast<std::size_t>(std::count(all.begin(), all.end(), '\n')), n + 1);
-  EXPECT_EQ(all.rfind("sample_index,t_s,rate_dps,temperature_c,valid,suspect,", 0), 0U) << all.substr(0, 80);
+  EXPECT_EQ(all.rfind("sample_index,t_s,rate_dps,temperature_c,valid,suspect,", 0), 0U)
+      << all.substr(0, 80);
 }
 
 TEST_F(ApiTest, AnalysisEndpointsServeTheRunAnalysisOrSayItIsMissing) {

@@ -10,8 +10,8 @@
 #include <boost/asio/io_context.hpp>
 #include <boost/asio/ip/tcp.hpp>
 #include <boost/asio/post.hpp>
-#include <boost/beast/core/flat_buffer.hpp>
 #include <boost/beast/core/buffers_to_string.hpp>
+#include <boost/beast/core/flat_buffer.hpp>
 #include <boost/beast/http/dynamic_body.hpp>
 #include <boost/beast/http/read.hpp>
 #include <boost/beast/http/string_body.hpp>
@@ -188,7 +188,8 @@ TEST(Monitor, ServesThePageAndTheApiReadOnly) {
   const auto runs = request(s.port(), http::verb::get, "/api/runs");
   EXPECT_EQ(runs.status, 200U);
   EXPECT_EQ(json::parse(runs.body)["runs"].size(), 1U);
-  for (const auto verb : {http::verb::post, http::verb::put, http::verb::delete_, http::verb::patch}) {
+  for (const auto verb :
+       {http::verb::post, http::verb::put, http::verb::delete_, http::verb::patch}) {
     const auto r = request(s.port(), verb, "/api/runs");
     EXPECT_EQ(r.status, 405U) << http::to_string(verb);
     EXPECT_TRUE(json::parse(r.body).contains("error"));
@@ -199,7 +200,8 @@ TEST(Monitor, ServesThePageAndTheApiReadOnly) {
   // Traversal as a browser would never send it: raw on the wire.
   for (const char* t : {"/../../etc/passwd", "/%2e%2e/%2e%2e/etc/passwd", "/api/runs/1/..%2f..%2f",
                         "/static/..%5c..%5cwin.ini", "/%2E%2E%2F"}) {
-    const auto r = raw_request(s.port(), std::string("GET ") + t + " HTTP/1.1\r\nHost: x\r\nConnection: close\r\n\r\n");
+    const auto r = raw_request(
+        s.port(), std::string("GET ") + t + " HTTP/1.1\r\nHost: x\r\nConnection: close\r\n\r\n");
     EXPECT_EQ(r.status, 400U) << t;
     EXPECT_EQ(r.content_type, "application/json") << t;
   }
@@ -230,8 +232,9 @@ TEST(Monitor, LiveStreamCarriesSamplesTableProgressCountersEvents) {
   EXPECT_EQ(snap["status"], "running");
   s.on_io([&] {
     feed(s.monitor(), 0, 200);
-    const rig::LiveAxis axes[] = {{1, "RATE", 10.0, 12.5, 0x0005, "ENABLED|AT_RATE", "NONE"},
-                                  {2, "POSITION", 0.0, 90.0, 0x0009, "ENABLED|IN_POSITION", "NONE"}};
+    const rig::LiveAxis axes[] = {
+        {1, "RATE", 10.0, 12.5, 0x0005, "ENABLED|AT_RATE", "NONE"},
+        {2, "POSITION", 0.0, 90.0, 0x0009, "ENABLED|IN_POSITION", "NONE"}};
     s.monitor().on_table(axes);
     rig::LiveProgress p;
     p.step_index = 1;
@@ -285,7 +288,8 @@ TEST(Monitor, LiveDecimatesToMinMaxBuckets) {
   EXPECT_EQ(c.read_run_snapshot()["bucket_samples"], 10);
   s.on_io([&] {
     for (std::uint64_t i = 0; i < 1000; ++i)
-      s.monitor().on_sample({i, static_cast<double>(i) / 1000.0, static_cast<double>(i % 10), 0.0, true, 0.0});
+      s.monitor().on_sample(
+          {i, static_cast<double>(i) / 1000.0, static_cast<double>(i % 10), 0.0, true, 0.0});
   });
   json u = c.read();
   while (u["type"] != "update") u = c.read();
@@ -330,7 +334,8 @@ TEST(Monitor, AStalledClientDropsOldestAndBlocksNobody) {
 TEST(Monitor, RejectsBadListenAddresses) {
   net::io_context io;
   rig::MonitorOptions o;
-  for (const char* bad : {"nonsense", "127.0.0.1", "127.0.0.1:99999", "host.example:80", "[::1]80"}) {
+  for (const char* bad :
+       {"nonsense", "127.0.0.1", "127.0.0.1:99999", "host.example:80", "[::1]80"}) {
     o.listen = bad;
     EXPECT_THROW(rig::Monitor(io, o), std::invalid_argument) << bad;
   }

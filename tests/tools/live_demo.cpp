@@ -40,7 +40,12 @@ struct Options {
 class Feed {
  public:
   Feed(boost::asio::io_context& io, rig::Monitor& m, const Options& o)
-      : io_(io), m_(m), o_(o), timer_(io), rng_(o.seed), noise_(0.0, 0.05),
+      : io_(io),
+        m_(m),
+        o_(o),
+        timer_(io),
+        rng_(o.seed),
+        noise_(0.0, 0.05),
         lowpass_(o.filters.size(), 0.0) {}
 
   void start() {
@@ -68,7 +73,8 @@ class Feed {
   }
 
   void tick() {
-    const double now = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0_).count();
+    const double now =
+        std::chrono::duration<double>(std::chrono::steady_clock::now() - t0_).count();
     if (o_.duration_s > 0.0 && now >= o_.duration_s) {
       m_.on_run_finished("completed", "");
       done_ = true;
@@ -79,19 +85,22 @@ class Feed {
     while (index_ < due) {
       const double t = static_cast<double>(index_) / o_.rate_hz;
       const double cyc = std::fmod(t, total);
-      const std::size_t step = std::min(kRates.size() - 1, static_cast<std::size_t>(cyc / o_.step_s));
+      const std::size_t step =
+          std::min(kRates.size() - 1, static_cast<std::size_t>(cyc / o_.step_s));
       const double cmd = kRates[step];
       table_rate_ += std::clamp(cmd - table_rate_, -50.0 / o_.rate_hz, 50.0 / o_.rate_hz);
       rig::LiveSample s{index_, t, 1.0001 * table_rate_ + 0.01 + noise_(rng_), 25.0, true, cmd};
       m_.on_sample(s);
       for (std::size_t f = 0; f < o_.filters.size(); ++f) {
         lowpass_[f] += (f + 1) * 0.01 * (s.rate_dps - lowpass_[f]);
-        m_.on_filtered({index_, o_.filters[f], lowpass_[f], std::abs(s.rate_dps - lowpass_[f]) > 2.0});
+        m_.on_filtered(
+            {index_, o_.filters[f], lowpass_[f], std::abs(s.rate_dps - lowpass_[f]) > 2.0});
       }
       if (step != step_) {
         step_ = step;
-        m_.on_event({t, "STEP", "info", "step " + std::to_string(step + 1) + ": rate " +
-                                             std::to_string(static_cast<int>(cmd)) + " deg/s"});
+        m_.on_event({t, "STEP", "info",
+                     "step " + std::to_string(step + 1) + ": rate " +
+                         std::to_string(static_cast<int>(cmd)) + " deg/s"});
       }
       ++index_;
       counters_.frames++;

@@ -32,17 +32,17 @@ struct MonitorOptions {
   /// Run database for /api/runs...; opened on first use (it may not exist yet at start).
   std::string db_path = "fogrig.db";
   std::chrono::milliseconds update_period{50};  ///< live update period (about 20/s)
-  std::size_t client_queue = 32;                ///< live messages queued per client, then drop-oldest
-  double history_s = 60.0;                      ///< live history sent to a client that connects
-  double live_points_per_s = 100.0;             ///< live raw buckets per second (min/max each)
+  std::size_t client_queue = 32;     ///< live messages queued per client, then drop-oldest
+  double history_s = 60.0;           ///< live history sent to a client that connects
+  double live_points_per_s = 100.0;  ///< live raw buckets per second (min/max each)
 };
 
 /// Counters for tests and the benchmark.
 struct MonitorStats {
-  std::uint64_t clients = 0;          ///< live WebSocket clients now
-  std::uint64_t updates_built = 0;    ///< live updates built by the timer
-  std::uint64_t messages_sent = 0;    ///< live messages written to clients
-  std::uint64_t messages_dropped = 0; ///< dropped from full client queues (oldest first)
+  std::uint64_t clients = 0;           ///< live WebSocket clients now
+  std::uint64_t updates_built = 0;     ///< live updates built by the timer
+  std::uint64_t messages_sent = 0;     ///< live messages written to clients
+  std::uint64_t messages_dropped = 0;  ///< dropped from full client queues (oldest first)
   std::uint64_t http_requests = 0;
 };
 
