@@ -817,36 +817,38 @@ Envelope read_envelope(SQLite::Statement& q, SampleRange range, std::int64_t w, 
 }
 }  // namespace
 
-Envelope RunStore::sample_envelope(RunId run, SampleRange range, std::int64_t bucket_samples) {
+namespace {
+// The raw rate (filter null) or one filter's values, bucketed by SQLite.
+Envelope envelope_query(SQLite::Database& db, RunId run, const std::string* filter,
+                        SampleRange range, std::int64_t bucket_samples) {
   if (bucket_samples < 1) fail(store_errc::bad_input, "bucket_samples < 1");
-  std::lock_guard lk(mutex_);
-  require_run(*db_, run);
-  SQLite::Statement q(*db_,
-                      "SELECT (sample_index - ?1) / ?2 AS b, min(t_ns), count(rate_dps), "
-                      "min(rate_dps), max(rate_dps), avg(rate_dps) FROM samples WHERE run_id = ?3 "
-                      "AND sample_index BETWEEN ?1 AND ?4 GROUP BY b ORDER BY b");
+  require_run(db, run);
+  SQLite::Statement q(db, filter ? "SELECT (sample_index - ?1) / ?2 AS b, 0, count(value), "
+                                   "min(value), max(value), avg(value) FROM filtered_samples "
+                                   "WHERE run_id = ?3 AND filter = ?5 AND sample_index "
+                                   "BETWEEN ?1 AND ?4 GROUP BY b ORDER BY b"
+                                 : "SELECT (sample_index - ?1) / ?2 AS b, min(t_ns), "
+                                   "count(rate_dps), min(rate_dps), max(rate_dps), "
+                                   "avg(rate_dps) FROM samples WHERE run_id = ?3 AND "
+                                   "sample_index BETWEEN ?1 AND ?4 GROUP BY b ORDER BY b");
   q.bind(1, static_cast<std::int64_t>(range.first));
   q.bind(2, bucket_samples);
   q.bind(3, static_cast<std::int64_t>(run));
   q.bind(4, static_cast<std::int64_t>(range.last));
-  return read_envelope(q, range, bucket_samples, true);
+  if (filter) q.bind(5, *filter);
+  return read_envelope(q, range, bucket_samples, filter == nullptr);
+}
+}  // namespace
+
+Envelope RunStore::sample_envelope(RunId run, SampleRange range, std::int64_t bucket_samples) {
+  std::lock_guard lk(mutex_);
+  return envelope_query(*db_, run, nullptr, range, bucket_samples);
 }
 
 Envelope RunStore::filtered_envelope(RunId run, const std::string& filter, SampleRange range,
                                      std::int64_t bucket_samples) {
-  if (bucket_samples < 1) fail(store_errc::bad_input, "bucket_samples < 1");
   std::lock_guard lk(mutex_);
-  require_run(*db_, run);
-  SQLite::Statement q(*db_,
-                      "SELECT (sample_index - ?1) / ?2 AS b, 0, count(value), min(value), "
-                      "max(value), avg(value) FROM filtered_samples WHERE run_id = ?3 AND "
-                      "filter = ?5 AND sample_index BETWEEN ?1 AND ?4 GROUP BY b ORDER BY b");
-  q.bind(1, static_cast<std::int64_t>(range.first));
-  q.bind(2, bucket_samples);
-  q.bind(3, static_cast<std::int64_t>(run));
-  q.bind(4, static_cast<std::int64_t>(range.last));
-  q.bind(5, filter);
-  return read_envelope(q, range, bucket_samples, false);
+  return envelope_query(*db_, run, &filter, range, bucket_samples);
 }
 
 std::vector<TableTelemetry> RunStore::telemetry(RunId run) {
