@@ -70,3 +70,6 @@ target_sources(fogrig_rig PRIVATE
   cli/mock_bench.cpp
   cli/cmd_run.cpp)
 target_link_libraries(fogrig_rig PRIVATE fogrig::version)
+
+# serve/: the web monitor, `fogrig serve` and `fogrig report` (issue 8).
+include(serve/serve.cmake)

@@ -51,5 +51,7 @@ void add_recover_command(CLI::App& app, Context& ctx);
 void add_segments_command(CLI::App& app, Context& ctx);
 void add_refilter_command(CLI::App& app, Context& ctx);
 void add_run_command(CLI::App& app, Context& ctx);
+void add_serve_command(CLI::App& app, Context& ctx);
+void add_report_command(CLI::App& app, Context& ctx);
 
 }  // namespace fogrig::cli

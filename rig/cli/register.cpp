@@ -20,6 +20,8 @@ void register_commands(CLI::App& app, Context& ctx) {
   add_segments_command(app, ctx);
   add_refilter_command(app, ctx);
   add_run_command(app, ctx);
+  add_serve_command(app, ctx);
+  add_report_command(app, ctx);
 }
 
 }  // namespace fogrig::cli
