@@ -14,6 +14,7 @@
 
 #include "cli.hpp"
 #include "context.hpp"
+#include "fogrig/rig/monitor.hpp"
 #include "fogrig/rig/plan_loader.hpp"
 #include "fogrig/rig/plan_timeline.hpp"
 #include "fogrig/rig/progress_sink.hpp"
@@ -171,17 +172,24 @@ void run_plan(RunArgs a, Context& ctx) {
   rig::ProgressSink progress(stdout, tty && !a.quiet);
   ro.sinks.push_back(&progress);
 
-  // ---- MONITOR SINK: the web monitor (`--monitor [ADDR]`) plugs in here. ------------------------
-  // The lead creates the monitor's LiveSink on this same io_context, e.g.
-  //   auto monitor = serve::make_monitor_sink(io, *a.monitor, a.db);
-  //   ro.sinks.push_back(monitor.get());
-  // It must live until runner.run() returns. Until then --monitor is accepted and reported.
-  std::vector<std::unique_ptr<rig::LiveSink>> extra_sinks;
-  if (a.monitor)
-    std::fprintf(stderr, "note: --monitor %s: the live monitor is not part of this build yet\n",
-                 a.monitor->c_str());
-  for (auto& s : extra_sinks) ro.sinks.push_back(s.get());
-  // ---- end MONITOR SINK ----------------------------------------------------------------------
+  // The live monitor (`--monitor [ADDR]`): a LiveSink on this io_context, so the web clients
+  // are served between acquisition handlers and never from another thread. It binds before the
+  // run starts: a busy or bad address is refused before anything moves.
+  std::unique_ptr<rig::Monitor> monitor;
+  if (a.monitor) {
+    rig::MonitorOptions mo;
+    mo.listen = *a.monitor;
+    mo.db_path = a.db;
+    try {
+      monitor = std::make_unique<rig::Monitor>(io, mo);
+    } catch (const std::exception& e) {
+      throw Failure(kExitUsage, "--monitor " + *a.monitor + ": " + e.what());
+    }
+    monitor->start();
+    std::printf("monitor: %s\n", monitor->url().c_str());
+    std::fflush(stdout);
+    ro.sinks.push_back(monitor.get());
+  }
 
   const auto tl = plan::compute_timeline(p);
   std::optional<rig::RunOutcome> outcome;
@@ -191,6 +199,7 @@ void run_plan(RunArgs a, Context& ctx) {
     std::printf("database %s, plan %s, expected %s\n", a.db.c_str(), a.file.c_str(),
                 plan::format_duration(tl.total).c_str());
     outcome = runner.run();
+    if (monitor) monitor->stop();
   }
   // Let the drivers' last handlers run, then drop them before the mock goes.
   io.restart();

@@ -6,9 +6,10 @@
 // A screenshot of each page goes to --artifacts. Every wait is bounded; children are killed by
 // pid on exit. Prints "N passed, N failed".
 //
-// The live feed comes from fogrig-live-demo (a Monitor fed with synthetic LiveSink calls). With
-// the runner, the same test runs against the real thing by changing LIVE_COMMAND below to
-//   [bin('fogrig'), 'run', plan, '--mock', '--speed', '10', '--db', db, '--monitor', '127.0.0.1:0']
+// The live feed is the real thing: `fogrig run experiments/demo.toml --mock --monitor` (the mock
+// bench at --speed 2, so the run lasts about 30 s), recording into the same database as run 2.
+// tests/tools/fogrig-live-demo (a Monitor fed with synthetic LiveSink calls) can stand in for
+// it when working on the page alone.
 import { spawn, spawnSync } from 'node:child_process';
 import { createRequire } from 'node:module';
 import fs from 'node:fs';
@@ -33,7 +34,7 @@ const bin = (n) => path.join(binDir, n);
 const tmp = fs.mkdtempSync(path.join(os.tmpdir(), 'fogrig-browser-'));
 const db = path.join(tmp, 'runs.db');
 fs.mkdirSync(artifacts, { recursive: true });
-const LIVE_COMMAND = [bin('fogrig-live-demo'), '--listen', '127.0.0.1:0', '--db', db, '--rate-hz', '1000', '--step-s', '3'];
+const LIVE_COMMAND = [bin('fogrig'), 'run', path.join(source, 'experiments/demo.toml'), '--mock', '--speed', '2', '--db', db, '--monitor', '127.0.0.1:0', '-q'];
 
 const children = [];
 let browser = null;
@@ -56,7 +57,8 @@ async function check(name, fn) {
 }
 function assert(cond, msg) { if (!cond) throw new Error(msg); }
 
-/// Starts argv, resolves with the URL from its "READY <url>" line (at most 20 s).
+/// Starts argv, resolves with the URL from its "READY <url>" (fogrig serve, fogrig-live-demo) or
+/// "monitor: <url>" (fogrig run --monitor) line (at most 20 s).
 function startServer(argv) {
   return new Promise((resolve, reject) => {
     const c = spawn(argv[0], argv.slice(1), { stdio: ['ignore', 'pipe', 'inherit'] });
@@ -64,7 +66,7 @@ function startServer(argv) {
     const timer = setTimeout(() => reject(new Error(`${argv[0]}: no READY line in 20 s`)), 20000);
     c.on('exit', (code) => reject(new Error(`${argv[0]} exited with ${code} before READY`)));
     readline.createInterface({ input: c.stdout }).on('line', (line) => {
-      const m = line.match(/^READY (\S+)/);
+      const m = line.match(/^(?:READY|monitor:) (\S+)/);
       if (m) { clearTimeout(timer); resolve(m[1]); }
     });
   });
@@ -95,7 +97,8 @@ try {
     const u1 = await page.evaluate(() => window.fogrig.tableUpdates);
     await page.waitForFunction((n) => window.fogrig.tableUpdates > n + 3, u1, { timeout: 10000 });
     const rows = await page.$$eval('#table-state tr', (r) => r.map((x) => x.children[1].textContent));
-    assert(rows.length === 3 && rows[0] === 'RATE', `table rows ${JSON.stringify(rows)}`);
+    const modes = ['OFF', 'POSITION', 'RELATIVE_POSITION', 'RATE', 'SINE', 'PROFILE', 'HOME'];
+    assert(rows.length === 3 && modes.includes(rows[0]), `table rows ${JSON.stringify(rows)}`);
     const frames = await page.textContent('[data-counter="frames"]');
     assert(Number(frames) > 0, `frames counter ${frames}`);
     assert((await page.textContent('#progress')).includes('Step'), 'progress shown');
@@ -107,15 +110,18 @@ try {
   });
   await page.screenshot({ path: path.join(artifacts, 'monitor-live.png') });
 
+  // The stored runs through `fogrig serve` (the live run may have ended, and its monitor with it).
+  const served = await startServer([bin('fogrig'), 'serve', '--db', db, '--listen', '127.0.0.1:0']);
+  console.log(`fogrig serve at ${served}`);
   await check('runs list shows the recorded run', async () => {
-    await page.goto(`${url}#/runs`);
+    await page.goto(`${served}#/runs`);
     await page.waitForSelector('#runs tr[data-run="1"]', { timeout: 10000 });
     assert((await page.textContent('#runs tr[data-run="1"]')).includes('completed'), 'status');
   });
   await page.screenshot({ path: path.join(artifacts, 'monitor-runs.png') });
 
   await check('report renders its Allan plot, segments and calibration', async () => {
-    await page.goto(`${url}#/runs/1`);
+    await page.goto(`${served}#/runs/1`);
     await page.waitForFunction(() => window.fogrig.reportRendered, null, { timeout: 30000 });
     const pts = await page.evaluate(() => window.fogrig.allanPoints);
     assert(pts > 3, `allan points ${pts}`);
