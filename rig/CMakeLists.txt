@@ -48,6 +48,10 @@ if(FOGRIG_BUILD_FUZZERS AND CMAKE_CXX_COMPILER_ID STREQUAL "Clang")
   target_link_libraries(fuzz_plan_loader PRIVATE fogrig::rig fogrig::warnings)
   target_link_options(fuzz_plan_loader PRIVATE -fsanitize=fuzzer)
   set_target_properties(fuzz_plan_loader PROPERTIES RUNTIME_OUTPUT_DIRECTORY ${PROJECT_BINARY_DIR}/bin)
+  add_executable(fuzz_http_request fuzz/fuzz_http_request.cpp)
+  target_link_libraries(fuzz_http_request PRIVATE fogrig::rig fogrig::warnings)
+  target_link_options(fuzz_http_request PRIVATE -fsanitize=fuzzer)
+  set_target_properties(fuzz_http_request PROPERTIES RUNTIME_OUTPUT_DIRECTORY ${PROJECT_BINARY_DIR}/bin)
 endif()
 
 # analysis/: analyses of stored runs (Allan, segment metrics, calibration, refilter); the JSON is

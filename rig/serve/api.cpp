@@ -94,7 +94,8 @@ std::string csv_number(double v) {
 Response error_response(unsigned status, const std::string& message) {
   Response r;
   r.status = status;
-  r.body = ojson{{"error", message}, {"status", status}}.dump();
+  r.body = ojson{{"error", message}, {"status", status}}.dump(
+      -1, ' ', false, nlohmann::json::error_handler_t::replace);
   return r;
 }
 
@@ -138,6 +139,9 @@ store::RunStore& Api::db() {
   return *store_;
 }
 
+// Every body is dumped with invalid UTF-8 replaced (U+FFFD), never thrown: request paths and
+// query values echoed in errors, and text from the store, are not guaranteed UTF-8 (found by
+// fuzz_http_request).
 Response Api::get(std::string_view target) {
   const auto qpos = target.find('?');
   const auto raw_path = target.substr(0, qpos);
@@ -169,7 +173,7 @@ Response Api::route(std::string_view path, std::string_view query) {
   if (parts.size() >= 2 && parts[0] == "api" && parts[1] == "runs") {
     if (parts.size() == 2) {
       parse_query(query, {});
-      r.body = runs_json().dump();
+      r.body = runs_json().dump(-1, ' ', false, nlohmann::json::error_handler_t::replace);
       return r;
     }
     const auto id = parse_id(parts[2]);
@@ -177,7 +181,7 @@ Response Api::route(std::string_view path, std::string_view query) {
     if (!db().has_run(*id)) throw BadRequest{404, "unknown run " + std::to_string(*id)};
     if (parts.size() == 3) {
       parse_query(query, {});
-      r.body = run_json(*id).dump();
+      r.body = run_json(*id).dump(-1, ' ', false, nlohmann::json::error_handler_t::replace);
       return r;
     }
     if (parts.size() == 4) {
@@ -197,7 +201,8 @@ Response Api::route(std::string_view path, std::string_view query) {
         }
         if (from && *from < 0.0) throw BadRequest{400, "from must be >= 0 s"};
         if (from && to && *to < *from) throw BadRequest{400, "to is before from"};
-        r.body = samples_json(*id, from, to, max_points).dump();
+        r.body = samples_json(*id, from, to, max_points)
+                     .dump(-1, ' ', false, nlohmann::json::error_handler_t::replace);
         return r;
       }
       if (what == "samples.csv") {

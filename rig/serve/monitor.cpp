@@ -602,7 +602,8 @@ Message Monitor::Impl::snapshot() const {
   ojson ev = ojson::array();
   for (const auto& e : history_events) ev.push_back(event_json(e));
   j["events"] = ev;
-  return std::make_shared<const std::string>(j.dump());
+  return std::make_shared<const std::string>(
+      j.dump(-1, ' ', false, nlohmann::json::error_handler_t::replace));
 }
 
 void Monitor::Impl::tick() {
@@ -655,7 +656,8 @@ void Monitor::Impl::tick() {
     for (const auto& e : pending_events) ev.push_back(event_json(e));
     j["events"] = ev;
     ++stats.updates_built;
-    broadcast(std::make_shared<const std::string>(j.dump()));
+    broadcast(std::make_shared<const std::string>(
+        j.dump(-1, ' ', false, nlohmann::json::error_handler_t::replace)));
   }
   pending_raw.clear();
   for (auto& t : filters) t.pending.clear();

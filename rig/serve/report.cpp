@@ -50,9 +50,11 @@ std::string report_html(const std::string& db_path, std::int64_t run_id) {
   std::string page(serve::index_html());
   const auto at = page.find(serve::kDataMarker);
   if (at == std::string::npos) throw std::runtime_error("the embedded page has no data marker");
-  page.replace(at, serve::kDataMarker.size(),
-               "<script id=\"fogrig-data\" type=\"application/json\">" + script_safe(data.dump()) +
-                   "</script>");
+  page.replace(
+      at, serve::kDataMarker.size(),
+      "<script id=\"fogrig-data\" type=\"application/json\">" +
+          script_safe(data.dump(-1, ' ', false, nlohmann::json::error_handler_t::replace)) +
+          "</script>");
   return page;
 }
 

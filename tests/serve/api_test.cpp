@@ -182,6 +182,25 @@ TEST_F(ApiTest, BadRequestsGetJsonErrors) {
   }
 }
 
+// Regression (fuzz_http_request): a path or query that is not UTF-8 is echoed in the error; the
+// JSON dump threw out of Api::get, which promises never to throw.
+TEST_F(ApiTest, NonUtf8PathsAndQueriesAreJsonErrorsNotExceptions) {
+  serve::Api api(db_);
+  const std::pair<std::string, unsigned> cases[] = {
+      {"/api/runs/1/samfel\xff\xff\xff\xff&to=10&mnts=50", 404},
+      {"/api/runs/1/samples?from=\xff", 400},
+      {"/api/runs/1/samples?\xc3=1", 400},
+      {"/api/\xfe\xff", 404},
+  };
+  for (const auto& [target, status] : cases) {
+    serve::Response r;
+    ASSERT_NO_THROW(r = api.get(target)) << target;
+    EXPECT_EQ(r.status, status) << target << ": " << r.body;
+    const auto j = json::parse(r.body);
+    EXPECT_EQ(j["status"], status);
+  }
+}
+
 TEST_F(ApiTest, MissingDatabaseIs503NotCreated) {
   TempDir d;
   serve::Api api(d.file("none.db"));
