@@ -10,8 +10,8 @@ fogrig_add_tests(fogrig_rig_tests LABEL unit
           run_analysis_test.cpp
           runner_test.cpp
   LIBS fogrig::rig SQLiteCpp)
-fogrig_add_tests(fogrig_rig_cli_tests LABEL integration
-  SOURCES cli_plan_test.cpp cli_store_test.cpp cli_run_analysis_test.cpp
+fogrig_add_tests(fogrig_rig_cli_tests LABEL integration TIMEOUT 180
+  SOURCES cli_plan_test.cpp cli_store_test.cpp cli_run_analysis_test.cpp cli_bad_input_test.cpp
   LIBS SQLiteCpp nlohmann_json::nlohmann_json
   DEPENDS fogrig fogrig-make-run)
 
