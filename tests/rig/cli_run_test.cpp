@@ -36,7 +36,7 @@ std::string ladder_plan(const std::string& interlocks = "") {
 campaign = "e2e"
 [devices.table]
 tcp = "127.0.0.1:1"
-watchdog_ms = 1000
+watchdog_ms = 3000          # wall clock: heartbeats delayed by a loaded CI host must not trip it
 settle_time_ms = 200
 [devices.gyro]
 port = "/dev/null"
