@@ -287,7 +287,9 @@ class Runner::Impl : public std::enable_shared_from_this<Runner::Impl> {
   // ---- steps ----------------------------------------------------------------------------------
 
   enum class State : std::uint8_t { connecting, running, paused, stopping, done };
-  enum class StepPhase : std::uint8_t { command, settle, hold, dwell, wait, between };
+  // dwell_pending: the dwell starts at the first sample the gyro produced after the moment it was
+  // begun (see gate_now), not at the next sample to arrive, which may be a backlog's.
+  enum class StepPhase : std::uint8_t { command, settle, hold, dwell_pending, dwell, wait, between };
 
   [[nodiscard]] const plan::Step& step() const { return plan_.steps.at(step_index_); }
 
@@ -445,7 +447,68 @@ class Runner::Impl : public std::enable_shared_from_this<Runner::Impl> {
     }
   }
 
+  // ---- gyro backlog ---------------------------------------------------------------------------
+  //
+  // Holds and dwells are counted in samples, and they begin on a table event (a command done, a
+  // poll showing AT_RATE). The samples that arrive next were not necessarily produced after it:
+  // on a starved host, or with a deep OS buffer, the serial link carries a backlog, and counting
+  // from the next arrival would put the previous rate's samples into the dwell. So each sample's
+  // host latency is measured against the device clock: off = arrival - device_time / speed. Its
+  // minimum over the run is the latency without backlog (plus the clocks' offset); a table event
+  // at host time `now` therefore happened at device time (now - min) * speed, and holds and
+  // dwells count only samples from that device time on. The minimum may creep up at 100 ppm so
+  // that a device clock slower than the host's does not read as a growing backlog.
+
+  static constexpr double kLatencyCreep = 1e-4;
+  static constexpr double kMaxBacklogWallS = 10.0;   // never skip more than this (wall)
+  static constexpr double kBacklogEventWallS = 0.05;  // a backlog this deep is an event
+
+  [[nodiscard]] static double steady_s(Clock::time_point t) {
+    return std::chrono::duration<double>(t.time_since_epoch()).count();
+  }
+
+  void track_latency(const drivers::GyroReading& r) {
+    const double arrival = steady_s(r.host_arrival());
+    const double dev = r.device_time.count();
+    const double off = arrival - dev / opt_.speed;
+    if (!have_latency_ || dev < last_device_s_) {
+      // First sample, or the device time restarted: nothing before it is comparable.
+      latency_min_s_ = off;
+      gate_device_s_ = -std::numeric_limits<double>::infinity();
+      have_latency_ = true;
+    } else {
+      latency_min_s_ = std::min(latency_min_s_ + kLatencyCreep * (arrival - last_arrival_s_), off);
+    }
+    last_arrival_s_ = arrival;
+    last_device_s_ = dev;
+  }
+
+  /// From now on, only samples the gyro produced from now on advance the step machine.
+  void gate_now() {
+    if (!have_latency_) return;
+    const double est = (steady_s(Clock::now()) - latency_min_s_) * opt_.speed;
+    gate_device_s_ = std::min(est, last_device_s_ + kMaxBacklogWallS * opt_.speed);
+    // Samples produced before now and not yet here (the newest one arrived is not late).
+    const double behind_s = gate_device_s_ - last_device_s_ - 1.0 / rate_hz_;
+    if (behind_s / opt_.speed >= kBacklogEventWallS) {
+      const auto n = static_cast<std::int64_t>(std::floor(behind_s * rate_hz_));
+      const double ms = behind_s / opt_.speed * 1e3;
+      event("backlog", Severity::warning,
+            "step " + std::to_string(step_index_ + 1) + ": gyro data " + std::to_string(n) +
+                " samples (" + std::to_string(std::llround(ms)) +
+                " ms) behind the table; the step's hold and dwell start after them",
+            "{\"samples\":" + std::to_string(n) + ",\"wall_ms\":" + std::to_string(ms) + "}");
+    }
+  }
+
+  /// True when the sample was produced before the current phase began (a backlog's sample).
+  [[nodiscard]] bool before_gate(const drivers::GyroReading& r) const {
+    return r.device_time.count() < gate_device_s_;
+  }
+
+  /// A hold begun on a table event (never from the sample stream).
   void begin_hold(Seconds hold) {
+    gate_now();
     const auto n = samples_for(hold, rate_hz_);
     if (n == 0) return begin_dwell();
     phase_ = "settle";
@@ -453,7 +516,15 @@ class Runner::Impl : public std::enable_shared_from_this<Runner::Impl> {
     samples_left_ = n;
   }
 
+  /// A dwell begun on a table event: it starts at the first sample produced from now on.
   void begin_dwell() {
+    gate_now();
+    phase_ = "dwell";
+    step_phase_ = StepPhase::dwell_pending;
+  }
+
+  /// The dwell's first sample is `first` (the current sample, or the next one after a hold).
+  void start_dwell(std::int64_t first) {
     const auto& s = step();
     Seconds d = s.dwell;
     if (s.kind == StepKind::sine) {
@@ -462,16 +533,16 @@ class Runner::Impl : public std::enable_shared_from_this<Runner::Impl> {
     }
     if (!filters_started_ && plan_.filters_start == plan::FilterStart::first_dwell)
       filters_started_ = true;  // from the dwell's first sample on
-    recorder_->mark_dwell_start(segment_, next_index_, now_ns());
-    dwell_start_index_ = next_index_;
+    recorder_->mark_dwell_start(segment_, first, now_ns());
+    dwell_start_index_ = first;
     phase_ = "dwell";
     step_phase_ = StepPhase::dwell;
     samples_left_ = samples_for(d, rate_hz_);
-    if (samples_left_ == 0) end_dwell();
+    if (samples_left_ == 0) end_dwell(first);
   }
 
-  void end_dwell() {
-    recorder_->mark_dwell_end(segment_, next_index_, now_ns());
+  void end_dwell(std::int64_t end) {
+    recorder_->mark_dwell_end(segment_, end, now_ns());
     last_completed_step_ = step_index_;
     ++steps_completed_;
     end_step(store::SegmentStatus::complete);
@@ -496,6 +567,7 @@ class Runner::Impl : public std::enable_shared_from_this<Runner::Impl> {
     step_phase_ = StepPhase::wait;
     switch (s.wait.until) {
       case plan::WaitUntil::time:
+        gate_now();
         samples_left_ = samples_for(s.wait.duration, rate_hz_);
         if (samples_left_ == 0) end_step(store::SegmentStatus::complete);
         return;
@@ -506,6 +578,7 @@ class Runner::Impl : public std::enable_shared_from_this<Runner::Impl> {
         check_settled(table_.telemetry());
         return;
       case plan::WaitUntil::temperature:
+        gate_now();
         temp_hold_left_ = samples_for(s.wait.hold, rate_hz_);
         arm_step_timeout(s.wait.timeout,
                          "temperature " + std::to_string(s.wait.temperature_c) +
@@ -517,13 +590,14 @@ class Runner::Impl : public std::enable_shared_from_this<Runner::Impl> {
 
   /// The step machine's view of one recorded sample.
   void advance_step(const drivers::GyroReading& r) {
-    if (state_ != State::running) return;
+    if (state_ != State::running || before_gate(r)) return;
     switch (step_phase_) {
       case StepPhase::hold:
-        if (--samples_left_ <= 0) begin_dwell();
+        // The dwell follows the hold's last sample directly.
+        if (--samples_left_ <= 0) start_dwell(next_index_);
         break;
       case StepPhase::dwell:
-        if (--samples_left_ <= 0) end_dwell();
+        if (--samples_left_ <= 0) end_dwell(next_index_);
         break;
       case StepPhase::wait: {
         const auto& s = step();
@@ -565,6 +639,7 @@ class Runner::Impl : public std::enable_shared_from_this<Runner::Impl> {
     have_device_index_ = true;
     last_device_index_ = dev;
     last_sample_at_ = Clock::now();
+    track_latency(r);
 
     store::Sample s;
     s.sample_index = next_index_;
@@ -580,6 +655,9 @@ class Runner::Impl : public std::enable_shared_from_this<Runner::Impl> {
       return recorder_fault();
     }
     ++next_index_;
+    // A pending dwell starts with this sample, before the filters see it (first_dwell start).
+    if (state_ == State::running && step_phase_ == StepPhase::dwell_pending && !before_gate(r))
+      start_dwell(s.sample_index);
 
     if (!filters_started_ && plan_.filters_start == plan::FilterStart::run) filters_started_ = true;
     if (filters_started_)
@@ -1144,6 +1222,9 @@ class Runner::Impl : public std::enable_shared_from_this<Runner::Impl> {
   std::uint64_t poll_at_command_ = 0;
   bool have_device_index_ = false;
   std::uint64_t last_device_index_ = 0;
+  bool have_latency_ = false;
+  double latency_min_s_ = 0.0, last_arrival_s_ = 0.0, last_device_s_ = 0.0;
+  double gate_device_s_ = -std::numeric_limits<double>::infinity();
   std::uint64_t frames_lost_ = 0;
   bool filters_started_ = false;
   double commanded_dps_ = 0.0;

@@ -7,6 +7,8 @@
 #include <boost/asio/io_context.hpp>
 #include <boost/asio/post.hpp>
 #include <boost/asio/steady_timer.hpp>
+#include <deque>
+#include <functional>
 #include <string>
 #include <utility>  // before Asio: GCC 12 + C++20
 #include <vector>
@@ -255,6 +257,11 @@ class FakeGyro final : public drv::Gyroscope {
   std::size_t burst = 20;  ///< frames per timer tick (1 ms)
   /// Called before every frame with the index of the frame about to be sent.
   std::function<void(std::uint64_t)> before_frame;
+  /// Real-time mode when > 0: frames are produced at rate_hz x `realtime_speed` per wall second
+  /// (device time follows the wall clock, as with fogrig-mock --speed), each with the table's
+  /// rate at that moment, and delivered `lag(index)` after they were produced: a serial backlog.
+  double realtime_speed = 0.0;
+  std::function<std::chrono::microseconds(std::uint64_t)> lag;
 
   void stall() {
     streaming_ = false;
@@ -320,6 +327,10 @@ class FakeGyro final : public drv::Gyroscope {
     timer_.expires_after(std::chrono::milliseconds(1));
     timer_.async_wait([this](boost::system::error_code ec) {
       if (ec || state_ == State::unconfigured) return;
+      if (realtime_speed > 0.0) {
+        realtime_tick();
+        return arm();
+      }
       for (std::size_t i = 0; i < burst && streaming_ && state_ == State::active; ++i) {
         if (before_frame) before_frame(sent_);
         if (!streaming_ || state_ != State::active) break;
@@ -342,8 +353,51 @@ class FakeGyro final : public drv::Gyroscope {
     });
   }
 
+  drv::GyroReading make_reading() {
+    drv::GyroReading r;
+    r.frame.index = sent_;
+    r.frame.device_index = device_index_;
+    r.frame.sequence = static_cast<std::uint8_t>(device_index_ % 128);
+    r.frame.status = 0x04;
+    r.frame.valid = true;
+    r.frame.temperature_c = temperature_c;
+    r.frame.rate_dps = scale * table_.rate(1) + bias_dps;
+    r.device_index = device_index_;
+    r.device_time = Seconds(static_cast<double>(device_index_) / rate_hz_);
+    ++device_index_;
+    return r;
+  }
+  void realtime_tick() {
+    const auto now = std::chrono::steady_clock::now();
+    if (produced_ == 0 && queue_.empty()) rt0_ = now;
+    const double due = std::chrono::duration<double>(now - rt0_).count() * rate_hz_ * realtime_speed;
+    while (streaming_ && state_ == State::active && static_cast<double>(produced_) <= due) {
+      queue_.push_back({now, produced_, make_reading()});
+      ++produced_;
+    }
+    while (!queue_.empty()) {
+      auto& q = queue_.front();
+      const auto l = lag ? lag(q.index) : std::chrono::microseconds(0);
+      if (q.produced + l > now) break;
+      q.reading.frame.arrival = now;
+      q.reading.frame.index = sent_;
+      ++sent_;
+      const auto r = q.reading;
+      queue_.pop_front();
+      if (ssink_) ssink_(r);
+    }
+  }
+  struct Queued {
+    std::chrono::steady_clock::time_point produced;
+    std::uint64_t index;
+    drv::GyroReading reading;
+  };
+
   boost::asio::io_context& io_;
   const FakeTable& table_;
+  std::deque<Queued> queue_;
+  std::uint64_t produced_ = 0;
+  std::chrono::steady_clock::time_point rt0_{};
   double rate_hz_;
   boost::asio::steady_timer timer_;
   protocols::kvh::LinkConfig link_;

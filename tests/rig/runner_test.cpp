@@ -5,6 +5,7 @@
 // database is intact.
 #include <gtest/gtest.h>
 
+#include <cmath>
 #include <csignal>
 #include <memory>
 #include <string>
@@ -142,6 +143,33 @@ TEST(Runner, CompletesALadderWithExactDwellsAndLiveFilter) {
   EXPECT_EQ(static_cast<std::int64_t>(f.size()),
             static_cast<std::int64_t>(samples.size()) - *segs[0].dwell_start_index);
   EXPECT_TRUE(b.table.has_command("set_rate 1 -20.000000"));
+}
+
+// A gyro whose frames arrive late (a serial backlog on a starved host, 60 ms of wall time =
+// 300 samples here, from sample 150 on): each dwell must still hold only samples the gyro
+// produced after the table reached its rate, not the previous rate's backlog.
+TEST(Runner, DwellsStartAfterTheGyroBacklogNotAtTheNextArrival) {
+  Bench b(plan_text());
+  b.gyro.realtime_speed = b.opt.speed;
+  b.gyro.lag = [](std::uint64_t i) { return i < 150 ? 0us : 60000us; };
+  const auto o = b.run();
+  ASSERT_EQ(o.status, store::RunStatus::completed) << o.reason;
+  b.expect_all_stored(o);
+  const auto segs = b.st.segments(o.run_id);
+  const auto samples = b.st.samples(o.run_id);
+  ASSERT_EQ(segs.size(), b.p.steps.size());
+  for (std::size_t i = 0; i < segs.size(); ++i) {
+    ASSERT_TRUE(segs[i].dwell_start_index && segs[i].dwell_end_index);
+    EXPECT_EQ(*segs[i].dwell_end_index - *segs[i].dwell_start_index,
+              std::llround(b.p.steps[i].dwell.count() * 100.0));
+    int wrong = 0;
+    for (auto k = *segs[i].dwell_start_index; k < *segs[i].dwell_end_index; ++k)
+      if (std::abs(samples.rate_dps[static_cast<std::size_t>(k)] -
+                   (*segs[i].input_axis_rate_dps + 0.01)) > 1e-9)
+        ++wrong;
+    EXPECT_EQ(wrong, 0) << "step " << i << ": dwell samples at another rate";
+  }
+  EXPECT_TRUE(has_event(b.st, o.run_id, "backlog", "behind the table"));
 }
 
 TEST(Runner, TableFaultAbortsAndStopsTheTable) {
