@@ -1,6 +1,7 @@
 #include "fogrig/mocks/fog_device.hpp"
 
 #include <charconv>
+#include <iomanip>
 #include <sstream>
 #include <variant>
 
@@ -101,6 +102,7 @@ void FogDevice::apply_ber(Bytes& frame, bool& header_hit, bool& payload_hit) {
 
 std::optional<std::uint8_t> FogDevice::on_sample(const Sample& s, Drop drop, Bytes& out) {
   const FogModel::Output o = model_.next(s.t_s, s.dt_s, s.input_dps());
+  stats_.last_t_s = s.t_s;
   if (config_mode_) {
     ++stats_.config_periods;
     return std::nullopt;
@@ -207,7 +209,8 @@ std::string FogDevice::stats_text() const {
     << " fog_link_good=" << t.link_good << " fog_link_invalid=" << t.link_invalid
     << " fog_link_crc=" << t.link_crc << " fog_link_header=" << t.link_header
     << " fog_link_damaged_bytes=" << t.link_damaged_bytes
-    << " fog_link_seq_gaps=" << t.link_seq_gaps << " fog_link_missed=" << t.link_missed;
+    << " fog_link_seq_gaps=" << t.link_seq_gaps << " fog_link_missed=" << t.link_missed
+    << " fog_t_s=" << std::fixed << std::setprecision(6) << t.last_t_s;
   return s.str();
 }
 

@@ -116,6 +116,7 @@ class Runner::Impl : public std::enable_shared_from_this<Runner::Impl> {
     info.campaign = plan_.campaign;
     info.filters = pipeline_.labels();
     info.gyro_rate_hz = rate_hz_;
+    info.speed = opt_.speed;
     info.step_count = plan_.steps.size();
     info.expected_duration_s = timeline_.total.count();
     for (auto* s : opt_.sinks) s->on_run_started(info);

@@ -581,6 +581,7 @@ Message Monitor::Impl::snapshot() const {
                 {"campaign", run->campaign},
                 {"filters", run->filters},
                 {"gyro_rate_hz", run->gyro_rate_hz},
+                {"speed", run->speed},
                 {"step_count", run->step_count},
                 {"expected_duration_s", run->expected_duration_s}};
   } else {
@@ -757,8 +758,11 @@ void Monitor::on_run_started(const LiveRunInfo& info) {
   m.run = info;
   m.status = "running";
   m.reason.clear();
+  // About live_points_per_s buckets per wall second, whatever the device speed: at --speed 100
+  // a bucket per sample would be 100x the messages and 60 s of history 600 000 buckets.
+  const double speed = info.speed > 0.0 && std::isfinite(info.speed) ? info.speed : 1.0;
   m.bucket_samples = std::max<std::int64_t>(
-      1, std::llround(info.gyro_rate_hz / std::max(1.0, m.opt.live_points_per_s)));
+      1, std::llround(info.gyro_rate_hz * speed / std::max(1.0, m.opt.live_points_per_s)));
   for (const auto& f : info.filters) m.filters.push_back(FilterTrack{f, {}, {}, {}});
 }
 

@@ -302,9 +302,22 @@ def stored_samples(db, run_id):
             np.array([float(r[1]) for r in rows]))
 
 
-def match_to_truth(truth, seq, rate, rate_hz=RATE_HZ, fit=2000):
+def first_device_index(db, run_id, rate_hz):
+    """The driver's frame count since configuring, at the run's first stored sample."""
+    c = sqlite3.connect("file:%s?mode=ro" % db, uri=True, timeout=10)
+    try:
+        row = c.execute("SELECT device_t_ns FROM samples WHERE run_id=? ORDER BY sample_index "
+                        "LIMIT 1", (run_id,)).fetchone()
+    finally:
+        c.close()
+    return None if row is None or row[0] is None else int(round(row[0] * 1e-9 * rate_hz))
+
+
+def match_to_truth(truth, seq, rate, rate_hz=RATE_HZ, fit=2000, device_index=None):
     """Row index in the truth log of every stored sample (-1 where the walk lost it), or None
-    when the start cannot be placed."""
+    when the start cannot be placed. `device_index`: the first stored sample's frame count since
+    the gyro was configured (first_device_index), which places the start among equally good
+    fits: the first row after the mock's first configuration-mode rows, plus that count."""
     import numpy as np
     t_t, t_seq, t_rate = truth
     n = len(seq)
@@ -320,7 +333,7 @@ def match_to_truth(truth, seq, rate, rate_hz=RATE_HZ, fit=2000):
     period = 1.0 / rate_hz
     dt = np.diff(t_t, prepend=t_t[0] - period)
     at_rate = np.abs(dt - period) < 0.01 * period
-    best, best_score = None, None
+    cands, scores = [], []
     for k in np.nonzero((t_seq == seq[0]) & at_rate)[0]:
         if k + m > len(t_seq):
             break
@@ -329,11 +342,21 @@ def match_to_truth(truth, seq, rate, rate_hz=RATE_HZ, fit=2000):
             continue
         r = rate[:m] - t_rate[rows]
         r = r[np.isfinite(r)]
-        score = float(np.sum((r - np.median(r)) ** 2))
-        if best_score is None or score < best_score:
-            best, best_score = k, score
-    if best is None:
+        cands.append(int(k))
+        scores.append(float(np.sum((r - np.median(r)) ** 2)))
+    if not cands:
         return None
+    # A start at constant rate fits any stretch at constant rate equally well, up to the noise
+    # (the scores differ by ~1 %, against orders of magnitude across a rate step). Among those,
+    # the one nearest the configuration's end plus the driver's frame count; else the earliest.
+    scores = np.array(scores)
+    tied = [cands[i] for i in np.nonzero(scores <= scores.min() * 1.05 + 1e-12)[0]]
+    best = tied[0]
+    config = np.nonzero(t_seq < 0)[0]
+    if device_index is not None and len(config):
+        ends = config[np.nonzero(np.diff(config, append=config[-1] + 2) > 1)[0]]
+        predicted = int(ends[0]) + 1 + device_index
+        best = min(tied, key=lambda k: abs(k - predicted))
     rows = np.full(n, -1, dtype=np.int64)
     p = int(best)
     rows[0] = p

@@ -155,8 +155,9 @@ std::string demo_db(TempDir& d) {
   return db;
 }
 
-void start_run(rig::Monitor& m, double rate_hz = 100.0) {
+void start_run(rig::Monitor& m, double rate_hz = 100.0, double speed = 1.0) {
   rig::LiveRunInfo info;
+  info.speed = speed;
   info.run_id = 7;
   info.plan_name = "unit";
   info.filters = {"ckf", "dfakf"};
@@ -277,6 +278,26 @@ TEST(Monitor, LiveStreamCarriesSamplesTableProgressCountersEvents) {
   u = c.read();
   EXPECT_EQ(u["status"], "aborted");
   EXPECT_EQ(u["reason"], "operator stop");
+}
+
+// An accelerated run is bucketed per wall second: 100 Hz at speed 100 is 10 000 samples per wall
+// second, 100 per bucket, so the history and the updates stay at ~100 buckets/s.
+TEST(Monitor, AcceleratedRunsAreBucketedPerWallSecond) {
+  TempDir d;
+  Served s(d.file("none.db"));
+  WsClient c(s.port());
+  (void)c.read();
+  s.on_io([&] { start_run(s.monitor(), 100.0, 100.0); });
+  const json snap = c.read_run_snapshot();
+  EXPECT_EQ(snap["bucket_samples"], 100);
+  EXPECT_EQ(snap["run"]["speed"], 100.0);
+  s.on_io([&] {
+    for (std::uint64_t i = 0; i < 10000; ++i)
+      s.monitor().on_sample({i, static_cast<double>(i) / 10000.0, 1.0, 0.0, true, 0.0});
+  });
+  json u = c.read();
+  while (u["type"] != "update") u = c.read();
+  EXPECT_EQ(u["raw"]["b"].size(), 100U);
 }
 
 TEST(Monitor, LiveDecimatesToMinMaxBuckets) {

@@ -58,6 +58,9 @@ struct FogStats {
   std::uint64_t link_damaged_bytes = 0;  ///< bytes of damaged frames
   std::uint64_t link_seq_gaps = 0;
   std::uint64_t link_missed = 0;
+  /// Simulated time of the newest period made (t_s of the last sample): a fault applied now acts
+  /// on the frames after it. The table's t_s can be ahead when the streamer thread is late.
+  double last_t_s = 0.0;
 };
 
 class FogDevice {

@@ -18,6 +18,9 @@ struct LiveRunInfo {
   std::string campaign;
   std::vector<std::string> filters;  ///< labels of the live filters, in column order
   double gyro_rate_hz = 0.0;
+  /// Device time per wall second (fogrig-mock --speed; 1 with hardware): the monitor buckets
+  /// the live stream per wall second, so an accelerated run is not 100x the data.
+  double speed = 1.0;
   std::size_t step_count = 0;
   double expected_duration_s = 0.0;  ///< from the plan's timeline
 };
