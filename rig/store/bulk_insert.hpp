@@ -25,6 +25,9 @@ class BulkInsert {
   /// `first_index` (1-based) on.
   template <class T, class Bind>
   void insert(std::span<const T> rows, Bind&& bind) {
+    // A statement kept from an earlier batch may have failed mid-step (a full disk): start clean.
+    multi_.tryReset();
+    single_.tryReset();
     std::size_t i = 0;
     const auto r = static_cast<std::size_t>(rows_);
     for (; rows.size() - i >= r; i += r) {

@@ -147,6 +147,13 @@ class RunRecorder::Checkpointer {
   std::thread thread_;
 };
 
+// Prepared once per recorder, not per batch: a 256-row INSERT has 2 304 parameters, and in a live
+// run the writer commits a small batch every commit_interval. (At the ingest benchmark's
+// 65 536-row batches the difference is within the host's noise.)
+struct RunRecorder::Statements {
+  std::unique_ptr<detail::BulkInsert> samples, filtered;
+};
+
 RunRecorder::RunRecorder(RunStore& store, RunId run, std::vector<std::string> filter_labels,
                          RecorderOptions options)
     : store_(store),
@@ -352,6 +359,7 @@ void RunRecorder::set_commit_observer(std::function<void(const RecorderStats&)> 
 
 void RunRecorder::writer_loop() {
   auto last_commit = std::chrono::steady_clock::now();
+  Statements prepared;
   for (;;) {
     std::unique_ptr<Batch> batch;
     {
@@ -375,7 +383,7 @@ void RunRecorder::writer_loop() {
     std::string error;
     if (!batch->empty()) {
       try {
-        write_batch(*batch);
+        write_batch(*batch, prepared);
       } catch (const std::exception& e) {
         error = e.what();
       }
@@ -413,19 +421,26 @@ void RunRecorder::writer_loop() {
     last_commit = t1;
   }
   {
+    std::lock_guard lk(store_.mutex_);  // finalized on the connection's terms, like any use
+    prepared = {};
+  }
+  {
     std::lock_guard lk(mutex_);
     writer_done_ = true;
   }
   done_.notify_all();
 }
 
-void RunRecorder::write_batch(Batch& b) {
+void RunRecorder::write_batch(Batch& b, Statements& prepared) {
   namespace tt = protocols::turntable;
   std::lock_guard lk(store_.mutex_);
   SQLite::Database& db = *store_.db_;
   SQLite::Transaction tx(db);
   if (!b.samples.empty()) {
-    detail::BulkInsert ins(db, detail::kSamplesInsert, detail::kSamplesColumns);
+    if (!prepared.samples)
+      prepared.samples = std::make_unique<detail::BulkInsert>(db, detail::kSamplesInsert,
+                                                              detail::kSamplesColumns);
+    detail::BulkInsert& ins = *prepared.samples;
     ins.insert(std::span<const Sample>(b.samples),
                [this](SQLite::Statement& st, int i, const Sample& s) {
                  detail::bind_sample(st, i, run_, s);
@@ -450,7 +465,10 @@ void RunRecorder::write_batch(Batch& b) {
       for (const auto& r : b.filtered) grouped[start[filter_rank_[r.filter]]++] = r;
       b.filtered.swap(grouped);
     }
-    detail::BulkInsert ins(db, detail::kFilteredInsert, detail::kFilteredColumns);
+    if (!prepared.filtered)
+      prepared.filtered = std::make_unique<detail::BulkInsert>(db, detail::kFilteredInsert,
+                                                               detail::kFilteredColumns);
+    detail::BulkInsert& ins = *prepared.filtered;
     ins.insert(std::span<const FilteredRow>(b.filtered),
                [this](SQLite::Statement& st, int i, const FilteredRow& r) {
                  detail::bind_filtered(st, i, run_, filter_labels_[r.filter], r.v);

@@ -105,10 +105,11 @@ class RunRecorder {
 
   struct Batch;  // internal
   class Checkpointer;
+  struct Statements;  // internal: the writer's prepared bulk inserts, kept across batches
 
  private:
   void writer_loop();
-  void write_batch(Batch& b);
+  void write_batch(Batch& b, Statements& st);
   bool reserve_row();    // under mutex_
   void row_added();      // under mutex_: seals filling_ at commit_rows
   std::uint64_t seal();  // under mutex_: queues filling_, returns its sequence number
