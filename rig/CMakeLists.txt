@@ -77,3 +77,18 @@ target_link_libraries(fogrig_rig PRIVATE fogrig::version)
 
 # serve/: the web monitor, `fogrig serve` and `fogrig report` (issue 8).
 include(serve/serve.cmake)
+
+# cli/: every subcommand includes CLI11, whose header-only code is ~14 s of each file's compile
+# in the dev build (ASan + UBSan); built as two unity batches instead of 25 files, that is ~5
+# CPU-minutes less per clean build. Each file still compiles on its own: shared helpers are in
+# cli_util.hpp, not copied into anonymous namespaces (where a batch would see them twice).
+get_target_property(fogrig_rig_sources fogrig_rig SOURCES)
+set(fogrig_cli_i 0)
+foreach(src IN LISTS fogrig_rig_sources)
+  if(src MATCHES "^cli/.*\\.cpp$")
+    math(EXPR fogrig_cli_g "${fogrig_cli_i} % 2")
+    set_source_files_properties(${src} PROPERTIES UNITY_GROUP cli${fogrig_cli_g})
+    math(EXPR fogrig_cli_i "${fogrig_cli_i} + 1")
+  endif()
+endforeach()
+set_target_properties(fogrig_rig PROPERTIES UNITY_BUILD ON UNITY_BUILD_MODE GROUP)

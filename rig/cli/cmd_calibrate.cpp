@@ -11,6 +11,7 @@
 #include <string>
 #include <vector>
 
+#include "cli_util.hpp"
 #include "cli.hpp"
 #include "fogrig/filters/analysis/calibration.hpp"
 #include "fogrig/filters/analysis/segments.hpp"
@@ -112,9 +113,6 @@ Run load_run(const std::string& input, const CalibrateOptions& o) {
   return run;
 }
 
-nlohmann::ordered_json opt(const std::optional<double>& v) {
-  return v ? nlohmann::ordered_json(*v) : nlohmann::ordered_json(nullptr);
-}
 
 nlohmann::ordered_json result_json(const an::CalibrationResult& c,
                                    const std::vector<SegmentRow>& rows, const CalibrateOptions& o) {
@@ -127,7 +125,7 @@ nlohmann::ordered_json result_json(const an::CalibrationResult& c,
                     {"n", s.n},
                     {"dwell_s", s.dwell_s},
                     {"t_start_s", rows[i].begin_t_s},
-                    {"mean_sigma", opt(s.mean_sigma_dps)},
+                    {"mean_sigma", ordered_or_null(s.mean_sigma_dps)},
                     {"residual_dps", c.residual_dps[i]}});
   }
   j["segments"] = std::move(segs);
@@ -280,14 +278,14 @@ void run_calibrate(const CalibrateOptions& o) {
     j["bias_stability_tau_s"] = o.stability_tau_s;
     if (runs.size() == 1) {
       j["input"] = runs[0].input;
-      j["bias_stability_deg_h"] = opt(runs[0].stability_deg_h);
+      j["bias_stability_deg_h"] = ordered_or_null(runs[0].stability_deg_h);
       j["skipped_segments"] = runs[0].skipped;
     } else {
       nlohmann::ordered_json arr = nlohmann::ordered_json::array();
       for (const auto& r : runs) {
         nlohmann::ordered_json rj = result_json(r.cal, r.rows, o);
         rj["input"] = r.input;
-        rj["bias_stability_deg_h"] = opt(r.stability_deg_h);
+        rj["bias_stability_deg_h"] = ordered_or_null(r.stability_deg_h);
         rj["skipped_segments"] = r.skipped;
         arr.push_back(rj);
       }

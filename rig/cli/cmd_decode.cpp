@@ -4,6 +4,7 @@
 #include <memory>
 #include <vector>
 
+#include "cli_util.hpp"
 #include "cli.hpp"
 #include "gyro_options.hpp"
 
@@ -16,10 +17,6 @@ struct DecodeOptions {
   std::string csv;
 };
 
-struct FileCloser {
-  void operator()(std::FILE* f) const noexcept { std::fclose(f); }
-};
-using FilePtr = std::unique_ptr<std::FILE, FileCloser>;
 
 void run_decode(const DecodeOptions& o) {
   FilePtr in(std::fopen(o.file.c_str(), "rb"));

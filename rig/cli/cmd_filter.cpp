@@ -14,6 +14,7 @@
 #include <string_view>
 #include <vector>
 
+#include "cli_util.hpp"
 #include "cli.hpp"
 #include "fogrig/filters/registry.hpp"
 #include "gyro_options.hpp"
@@ -40,12 +41,6 @@ struct RateCsv {
   std::vector<std::string> t_text, rate_text;
 };
 
-std::string_view trim(std::string_view s) {
-  while (!s.empty() && (s.front() == ' ' || s.front() == '\t')) s.remove_prefix(1);
-  while (!s.empty() && (s.back() == ' ' || s.back() == '\t' || s.back() == '\r'))
-    s.remove_suffix(1);
-  return s;
-}
 
 std::vector<std::string_view> split(std::string_view line) {
   std::vector<std::string_view> f;

@@ -14,6 +14,7 @@
 #include <memory>
 #include <string>
 
+#include "cli_util.hpp"
 #include "async_run.hpp"
 #include "cli.hpp"
 #include "context.hpp"
@@ -38,9 +39,6 @@ struct StreamArgs {
   double stall_ms = 0.0;
 };
 
-struct FileCloser {
-  void operator()(std::FILE* f) const noexcept { std::fclose(f); }
-};
 
 void run_stream(Context& ctx, const StreamArgs& a) {
   std::unique_ptr<std::FILE, FileCloser> file;

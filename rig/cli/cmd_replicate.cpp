@@ -10,6 +10,7 @@
 #include <string_view>
 #include <vector>
 
+#include "cli_util.hpp"
 #include "cli.hpp"
 #include "fogrig/filters/analysis/allan.hpp"
 #include "fogrig/filters/analysis/noise_terms.hpp"
@@ -40,9 +41,6 @@ struct ReplicateOptions {
   std::string mode = "offline";  // the paper's frame detector; "live": the causal one (§8.4)
 };
 
-Json opt(const std::optional<double>& v) {
-  return v ? Json(*v) : Json(nullptr);
-}
 
 std::vector<double> run_filter(std::string_view name, std::span<const double> z, double fs,
                                filters::ModelKind model, const ReplicateOptions& o) {
@@ -74,13 +72,13 @@ Json table1(const ReplicateOptions& o) {
     const auto fit = an::noise_terms_fit(curve);
     const auto slope = an::noise_terms_slope(curve);
     rows.push_back({{"method", std::string(method)},
-                    {"N_deg_rt_h", opt(fit.n_deg_rt_h)},
-                    {"B_deg_h", opt(fit.b_deg_h)},
-                    {"N_slope", opt(slope.n_deg_rt_h)},
-                    {"B_slope", opt(slope.b_deg_h)},
-                    {"Q_urad", opt(fit.q_urad)},
-                    {"K_deg_h15", opt(fit.k_deg_h15)},
-                    {"R_deg_h2", opt(fit.r_deg_h2)},
+                    {"N_deg_rt_h", ordered_or_null(fit.n_deg_rt_h)},
+                    {"B_deg_h", ordered_or_null(fit.b_deg_h)},
+                    {"N_slope", ordered_or_null(slope.n_deg_rt_h)},
+                    {"B_slope", ordered_or_null(slope.b_deg_h)},
+                    {"Q_urad", ordered_or_null(fit.q_urad)},
+                    {"K_deg_h15", ordered_or_null(fit.k_deg_h15)},
+                    {"R_deg_h2", ordered_or_null(fit.r_deg_h2)},
                     {"adev_1s", curve.size() > 6 ? Json(curve[6].adev) : Json(nullptr)},
                     {"paper_N", pub.n_deg_rt_h},
                     {"paper_B", pub.b_deg_h}});
@@ -125,7 +123,7 @@ Json dynamic_table(const std::array<paper::RmseRow, Rows>& pub, std::vector<an::
       const auto& s = met.per_filter[i][k];
       f[std::string(kNames[i])] = {{"rmse_steady", s.rmse_steady},
                                    {"rmse_full", s.rmse_full},
-                                   {"t_conv_s", opt(s.t_conv_s)},
+                                   {"t_conv_s", ordered_or_null(s.t_conv_s)},
                                    {"conv_beyond_segment", s.conv_beyond_segment},
                                    {"paper", pub[k].filter[i]}};
     }

@@ -14,14 +14,11 @@
 #include <string_view>
 
 #include "cli.hpp"
+#include "cli_util.hpp"
 
 namespace fogrig::cli {
 namespace {
 
-struct FileCloser {
-  void operator()(std::FILE* f) const noexcept { std::fclose(f); }
-};
-using FilePtr = std::unique_ptr<std::FILE, FileCloser>;
 
 [[noreturn]] void fail(const std::string& what) {
   throw Failure(kExitUsage, what);
@@ -37,12 +34,6 @@ bool ends_with(std::string_view s, std::string_view suffix) {
   return s.size() >= suffix.size() && s.substr(s.size() - suffix.size()) == suffix;
 }
 
-std::string_view trim(std::string_view s) {
-  while (!s.empty() && (s.front() == ' ' || s.front() == '\t')) s.remove_prefix(1);
-  while (!s.empty() && (s.back() == ' ' || s.back() == '\t' || s.back() == '\r'))
-    s.remove_suffix(1);
-  return s;
-}
 
 // ---- NPY (numpy.org/doc/stable/reference/generated/numpy.lib.format.html) -----------------
 

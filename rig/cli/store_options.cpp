@@ -1,3 +1,4 @@
+#include "cli_util.hpp"
 #include "store_options.hpp"
 
 #include <cstdio>
@@ -83,27 +84,23 @@ std::string seconds_text(std::int64_t ns) {
   return buf;
 }
 
-template <class T>
-nlohmann::json opt(const std::optional<T>& v) {
-  return v ? nlohmann::json(*v) : nlohmann::json(nullptr);
-}
 
 nlohmann::json segment_json(const store::Segment& s) {
   return {{"segment_index", s.segment_index},
           {"step_index", s.step_index},
           {"kind", s.kind},
-          {"axis", opt(s.axis)},
-          {"commanded_rate_dps", opt(s.commanded_rate_dps)},
-          {"commanded_position_deg", opt(s.commanded_position_deg)},
-          {"input_axis_rate_dps", opt(s.input_axis_rate_dps)},
+          {"axis", or_null(s.axis)},
+          {"commanded_rate_dps", or_null(s.commanded_rate_dps)},
+          {"commanded_position_deg", or_null(s.commanded_position_deg)},
+          {"input_axis_rate_dps", or_null(s.input_axis_rate_dps)},
           {"label", s.label},
           {"description", s.description},
-          {"settle_start_index", opt(s.settle_start_index)},
-          {"settle_start_t_ns", opt(s.settle_start_t_ns)},
-          {"dwell_start_index", opt(s.dwell_start_index)},
-          {"dwell_start_t_ns", opt(s.dwell_start_t_ns)},
-          {"dwell_end_index", opt(s.dwell_end_index)},
-          {"dwell_end_t_ns", opt(s.dwell_end_t_ns)},
+          {"settle_start_index", or_null(s.settle_start_index)},
+          {"settle_start_t_ns", or_null(s.settle_start_t_ns)},
+          {"dwell_start_index", or_null(s.dwell_start_index)},
+          {"dwell_start_t_ns", or_null(s.dwell_start_t_ns)},
+          {"dwell_end_index", or_null(s.dwell_end_index)},
+          {"dwell_end_t_ns", or_null(s.dwell_end_t_ns)},
           {"status", store::to_string(s.status)}};
 }
 
@@ -112,7 +109,7 @@ nlohmann::json event_json(const store::StoredEvent& e) {
   if (!e.details_json.empty()) details = nlohmann::json::parse(e.details_json, nullptr, false);
   return {{"event_id", e.event_id},
           {"t_ns", e.t_ns},
-          {"sample_index", opt(e.sample_index)},
+          {"sample_index", or_null(e.sample_index)},
           {"kind", e.kind},
           {"severity", store::to_string(e.severity)},
           {"message", e.message},
@@ -121,8 +118,8 @@ nlohmann::json event_json(const store::StoredEvent& e) {
 
 nlohmann::json counters_json(const store::RunCounters& c) {
   return {{"samples", c.samples},
-          {"first_t_ns", opt(c.first_t_ns)},
-          {"last_t_ns", opt(c.last_t_ns)},
+          {"first_t_ns", or_null(c.first_t_ns)},
+          {"last_t_ns", or_null(c.last_t_ns)},
           {"missed_frames", c.missed_frames},
           {"invalid", c.invalid},
           {"suspect", c.suspect},

@@ -168,8 +168,17 @@ dwell_s = 4.0
 
 # ---- reading the store and the truth -----------------------------------------------------------
 
-def ro(db):
-    return sqlite3.connect("file:%s?mode=ro" % db, uri=True, timeout=0.2)
+def ro(db, timeout=0.2):
+    return sqlite3.connect("file:%s?mode=ro" % db, uri=True, timeout=timeout)
+
+
+def query_all(db, sql, args=()):
+    """Rows of one read-only query (waits up to 10 s for a writer)."""
+    c = ro(db, timeout=10)
+    try:
+        return c.execute(sql, args).fetchall()
+    finally:
+        c.close()
 
 
 def committed_samples(db):
@@ -292,25 +301,19 @@ def read_truth(path):
 
 def stored_samples(db, run_id):
     import numpy as np
-    c = sqlite3.connect("file:%s?mode=ro" % db, uri=True, timeout=10)
-    try:
-        rows = c.execute("SELECT device_seq, coalesce(rate_dps, 'nan') FROM samples "
-                         "WHERE run_id=? ORDER BY sample_index", (run_id,)).fetchall()
-    finally:
-        c.close()
+    rows = query_all(db, "SELECT device_seq, coalesce(rate_dps, 'nan') FROM samples "
+                     "WHERE run_id=? ORDER BY sample_index", (run_id,))
     return (np.array([r[0] for r in rows], dtype=np.int64),
             np.array([float(r[1]) for r in rows]))
 
 
 def first_device_index(db, run_id, rate_hz):
     """The driver's frame count since configuring, at the run's first stored sample."""
-    c = sqlite3.connect("file:%s?mode=ro" % db, uri=True, timeout=10)
-    try:
-        row = c.execute("SELECT device_t_ns FROM samples WHERE run_id=? ORDER BY sample_index "
-                        "LIMIT 1", (run_id,)).fetchone()
-    finally:
-        c.close()
-    return None if row is None or row[0] is None else int(round(row[0] * 1e-9 * rate_hz))
+    rows = query_all(db, "SELECT device_t_ns FROM samples WHERE run_id=? ORDER BY sample_index "
+                     "LIMIT 1", (run_id,))
+    if not rows or rows[0][0] is None:
+        return None
+    return int(round(rows[0][0] * 1e-9 * rate_hz))
 
 
 def match_to_truth(truth, seq, rate, rate_hz=RATE_HZ, fit=2000, device_index=None):

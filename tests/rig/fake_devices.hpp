@@ -334,18 +334,8 @@ class FakeGyro final : public drv::Gyroscope {
       for (std::size_t i = 0; i < burst && streaming_ && state_ == State::active; ++i) {
         if (before_frame) before_frame(sent_);
         if (!streaming_ || state_ != State::active) break;
-        drv::GyroReading r;
+        drv::GyroReading r = make_reading();
         r.frame.arrival = std::chrono::steady_clock::now();
-        r.frame.index = sent_;
-        r.frame.device_index = device_index_;
-        r.frame.sequence = static_cast<std::uint8_t>(device_index_ % 128);
-        r.frame.status = 0x04;
-        r.frame.valid = true;
-        r.frame.temperature_c = temperature_c;
-        r.frame.rate_dps = scale * table_.rate(1) + bias_dps;
-        r.device_index = device_index_;
-        r.device_time = Seconds(static_cast<double>(device_index_) / rate_hz_);
-        ++device_index_;
         ++sent_;
         if (ssink_) ssink_(r);
       }
