@@ -12,6 +12,7 @@
 #include <cstdio>
 #include <cstring>
 #include <memory>
+#include <optional>
 #include <string>
 
 #include "cli_util.hpp"
@@ -73,6 +74,7 @@ void run_stream(Context& ctx, const StreamArgs& a) {
   auto gyro = ctx.make_gyroscope(io, drivers::GyroEndpoint{a.port, a.baud, a.parity[0]}, o);
   bool finished = false;
   std::uint64_t got = 0;
+  std::optional<drivers::GyroCounters> at_finish;
   Timestamp t0{};
   gyro->subscribe_events([](const drivers::GyroEvent& e) {
     std::string line = std::string(drivers::to_string(e.kind));
@@ -93,7 +95,12 @@ void run_stream(Context& ctx, const StreamArgs& a) {
       csv->fixed(Seconds(r.host_arrival() - t0).count(), 6);
       csv->end_row();
     }
-    if (a.samples > 0 && ++got >= a.samples) finished = true;
+    if (a.samples > 0 && ++got >= a.samples) {
+      finished = true;
+      // The rest of this read's bytes are still parsed (and counted) after this callback; the
+      // summary describes the samples this command took, so it is taken here.
+      at_finish = gyro->counters();
+    }
   });
 
   const auto where = "'" + a.port + "'";
@@ -128,7 +135,7 @@ void run_stream(Context& ctx, const StreamArgs& a) {
   }
   signals.cancel();
   stop_timer.cancel();
-  const auto counters = gyro->counters();
+  const auto counters = at_finish ? *at_finish : gyro->counters();
   (void)run_op(
       io, [&](auto d) { gyro->async_close(d); }, 1s);
 

@@ -5,6 +5,7 @@
 
 #include <gtest/gtest.h>
 
+#include <algorithm>
 #include <atomic>
 #include <nlohmann/json.hpp>
 #include <sstream>
@@ -208,6 +209,23 @@ TEST(GyroStream, AcquiresSamplesToCsvAndPrintsTheDecodeSummary) {
     ++rows;
   }
   EXPECT_EQ(rows, 300);
+}
+
+// The device writes faster than the command reads, so one read holds many frames; the summary
+// counts the samples the command took, not the frames parsed behind the last one.
+TEST(GyroStream, SummaryCountsTheSamplesTakenWhenAReadHoldsMore) {
+  PtyDevice dev;
+  kvh::LinkConfig cfg;
+  cfg.rotfmt = kvh::RotFmt::rate;
+  dev.feed(frames(2000, 1.5, cfg));
+  const auto r = run({bin("fogrig"), "gyro", "stream", "--port", dev.pty.slave_name(), "--rotfmt",
+                      "rate", "--samples", "250", "--csv", "-"},
+                     60s);
+  ASSERT_EQ(r.exit_code, 0) << r.err;
+  EXPECT_NE(r.err.find("frames=250 crc_errors=0 resync_bytes=0 seq_gaps=0 missed=0 invalid=0"),
+            std::string::npos)
+      << r.err;
+  EXPECT_EQ(std::count(r.out.begin(), r.out.end(), '\n'), 251) << "header and 250 rows";
 }
 
 TEST(GyroStream, MissingPortFailsAndBadRateIsUsage) {
