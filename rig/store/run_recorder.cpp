@@ -160,7 +160,7 @@ RunRecorder::RunRecorder(RunStore& store, RunId run, std::vector<std::string> fi
       run_(run),
       filter_labels_(std::move(filter_labels)),
       opt_(options),
-      filling_(std::make_unique<Batch>()),
+      filling_(new_batch()),
       last_filtered_(filter_labels_.size(), -1) {
   // Every label must be one of the run's filters (run_filters), or its rows would be orphans.
   const auto known = store_.filters(run_);  // throws unknown_run
@@ -198,6 +198,16 @@ void RunRecorder::stop_writer() {
   if (writer_.joinable()) writer_.join();
 }
 
+// Room for a full batch of samples and of filtered rows from the start: a vector grown by doubling
+// to 65 536 rows copies every row once more and touches twice the memory. Reserved pages are
+// not resident until written, so small live batches cost no memory for it.
+std::unique_ptr<RunRecorder::Batch> RunRecorder::new_batch() const {
+  auto b = std::make_unique<Batch>();
+  b->samples.reserve(opt_.commit_rows);
+  b->filtered.reserve(opt_.commit_rows);
+  return b;
+}
+
 bool RunRecorder::reserve_row() {
   if (finished_ || !stats_.error.empty() ||
       pending_rows_ + in_flight_rows_ >= opt_.max_queued_rows) {
@@ -222,7 +232,7 @@ std::uint64_t RunRecorder::seal() {
   filling_->seq = ++sealed_seq_;
   sealed_.push_back(std::move(filling_));
   if (spare_.empty()) {
-    filling_ = std::make_unique<Batch>();
+    filling_ = new_batch();
   } else {
     filling_ = std::move(spare_.back());
     spare_.pop_back();

@@ -382,7 +382,10 @@ void RunStore::open(Open mode) {
   // only a power loss can undo the last commits, never corrupt the file.
   db_->exec("PRAGMA synchronous = NORMAL");
   db_->exec("PRAGMA temp_store = MEMORY");
-  db_->exec("PRAGMA cache_size = -32768");  // 32 MiB
+  // 8 MiB holds the dirty pages of a full 65 536-row commit several times over; the writer only
+  // appends, so a bigger cache buys nothing and costs its first touch: a fresh 32 MiB cache was
+  // 8 192 page faults, ~0.15 s of the writer's time per run on a VM (BENCHMARKS.md, ingest).
+  db_->exec("PRAGMA cache_size = -8192");
   migrate();
 }
 

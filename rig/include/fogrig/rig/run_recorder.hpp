@@ -111,6 +111,7 @@ class RunRecorder {
   void writer_loop();
   void write_batch(Batch& b, Statements& st);
   bool reserve_row();    // under mutex_
+  std::unique_ptr<Batch> new_batch() const;
   void row_added();      // under mutex_: seals filling_ at commit_rows
   std::uint64_t seal();  // under mutex_: queues filling_, returns its sequence number
   void stop_writer();
