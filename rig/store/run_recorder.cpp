@@ -147,9 +147,8 @@ class RunRecorder::Checkpointer {
   std::thread thread_;
 };
 
-// Prepared once per recorder, not per batch: a 256-row INSERT has 2 304 parameters, and in a live
-// run the writer commits a small batch every commit_interval. (At the ingest benchmark's
-// 65 536-row batches the difference is within the host's noise.)
+// Prepared once per recorder, not per batch: a 1024-row INSERT has 9 216 parameters, and in a
+// live run the writer commits a small batch every commit_interval.
 struct RunRecorder::Statements {
   std::unique_ptr<detail::BulkInsert> samples, filtered;
 };

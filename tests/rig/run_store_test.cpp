@@ -255,6 +255,47 @@ TEST(RunStore, ReadsBackWhatTheRecorderWrote) {
   EXPECT_EQ(s.integrity_check(), "ok");
 }
 
+// One batch of 2 x 1024 + 128 + 16 + 7 rows goes through every size of multi-row INSERT; each row
+// must land with its own values (a parameter offset wrong by one row would shift them).
+TEST(RunStore, EveryInsertSizeKeepsEachRowsValues) {
+  store::RunStore s(":memory:");
+  const auto id = s.create_run(new_run());
+  constexpr std::int64_t n = 2 * 1024 + 128 + 16 + 7;
+  {
+    store::RecorderOptions o;
+    o.commit_interval = std::chrono::hours(1);  // one batch, written by finish()
+    store::RunRecorder rec(s, id, {"ckf", "dfakf"}, o);
+    for (std::int64_t i = 0; i < n; ++i) {
+      auto smp = sample(i);
+      smp.rate_dps = 0.25 * static_cast<double>(i);
+      smp.temperature_c = 20.0 + 1e-3 * static_cast<double>(i);
+      ASSERT_TRUE(rec.add_sample(smp));
+      ASSERT_TRUE(rec.add_filtered(0, {i, -static_cast<double>(i), static_cast<int>(i % 3)}));
+      ASSERT_TRUE(rec.add_filtered(1, {i, 2.0 * static_cast<double>(i), 0}));
+    }
+    rec.finish(store::RunStatus::completed);
+    EXPECT_EQ(rec.stats().commits, 1u);
+  }
+  const auto cols = s.samples(id);
+  ASSERT_EQ(cols.size(), static_cast<std::size_t>(n));
+  const auto ckf = s.filtered(id, "ckf");
+  const auto dfakf = s.filtered(id, "dfakf");
+  ASSERT_EQ(ckf.size(), static_cast<std::size_t>(n));
+  ASSERT_EQ(dfakf.size(), static_cast<std::size_t>(n));
+  for (std::int64_t i = 0; i < n; ++i) {
+    const auto k = static_cast<std::size_t>(i);
+    ASSERT_EQ(cols.sample_index[k], i);
+    ASSERT_EQ(cols.t_ns[k], sample(i).t_ns) << i;
+    ASSERT_EQ(cols.device_seq[k], i % 128) << i;
+    ASSERT_DOUBLE_EQ(cols.rate_dps[k], 0.25 * static_cast<double>(i)) << i;
+    ASSERT_DOUBLE_EQ(cols.temperature_c[k], 20.0 + 1e-3 * static_cast<double>(i)) << i;
+    ASSERT_EQ(ckf.sample_index[k], i);
+    ASSERT_DOUBLE_EQ(ckf.value[k], -static_cast<double>(i)) << i;
+    ASSERT_EQ(ckf.flag[k], i % 3) << i;
+    ASSERT_DOUBLE_EQ(dfakf.value[k], 2.0 * static_cast<double>(i)) << i;
+  }
+}
+
 TEST(RunStore, FinishingARunAbortsItsOpenSegments) {
   store::RunStore s(":memory:");
   const auto id = s.create_run(new_run());
