@@ -448,12 +448,11 @@ void RunRecorder::write_batch(Batch& b, Statements& prepared) {
   if (!b.samples.empty()) {
     if (!prepared.samples)
       prepared.samples = std::make_unique<detail::BulkInsert>(db, detail::kSamplesInsert,
-                                                              detail::kSamplesColumns);
+                                                              detail::kSamplesColumns, run_);
     detail::BulkInsert& ins = *prepared.samples;
-    ins.insert(std::span<const Sample>(b.samples),
-               [this](SQLite::Statement& st, int i, const Sample& s) {
-                 detail::bind_sample(st, i, run_, s);
-               });
+    ins.insert(
+        std::span<const Sample>(b.samples),
+        [](detail::RowBinder& st, int i, const Sample& s) { detail::bind_sample(st, i, s); });
     SQLite::Statement up(
         db, "UPDATE runs SET sample_count = sample_count + ?, last_t_ns = ? WHERE run_id = ?");
     up.bind(1, static_cast<std::int64_t>(b.samples.size()));
@@ -476,11 +475,11 @@ void RunRecorder::write_batch(Batch& b, Statements& prepared) {
     }
     if (!prepared.filtered)
       prepared.filtered = std::make_unique<detail::BulkInsert>(db, detail::kFilteredInsert,
-                                                               detail::kFilteredColumns);
+                                                               detail::kFilteredColumns, run_);
     detail::BulkInsert& ins = *prepared.filtered;
     ins.insert(std::span<const FilteredRow>(b.filtered),
-               [this](SQLite::Statement& st, int i, const FilteredRow& r) {
-                 detail::bind_filtered(st, i, run_, filter_labels_[r.filter], r.v);
+               [this](detail::RowBinder& st, int i, const FilteredRow& r) {
+                 detail::bind_filtered(st, i, filter_labels_[r.filter], r.v);
                });
   }
   if (!b.telemetry.empty()) {

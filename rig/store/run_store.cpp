@@ -915,9 +915,9 @@ void RunStore::add_filtered(RunId run, const FilterInfo& filter,
   f.bind(6, filter.source.empty() ? std::string("refilter") : filter.source);
   f.bind(7, utc_now_iso());
   f.exec();
-  detail::BulkInsert ins(*db_, detail::kFilteredInsert, detail::kFilteredColumns);
-  ins.insert(values, [&](SQLite::Statement& st, int i, const FilteredValue& v) {
-    detail::bind_filtered(st, i, run, filter.filter, v);
+  detail::BulkInsert ins(*db_, detail::kFilteredInsert, detail::kFilteredColumns, run);
+  ins.insert(values, [&](detail::RowBinder& st, int i, const FilteredValue& v) {
+    detail::bind_filtered(st, i, filter.filter, v);
   });
   tx.commit();
 }

@@ -2,7 +2,10 @@
 // SQL helpers shared by the store's translation units: binding optionals and reading nullable
 // columns, and the row binders of the bulk tables (the recorder and add_filtered share them).
 #include <SQLiteCpp/Column.h>
+#include <SQLiteCpp/Database.h>
+#include <SQLiteCpp/Exception.h>
 #include <SQLiteCpp/Statement.h>
+#include <sqlite3.h>
 
 #include <cmath>
 #include <cstdint>
@@ -10,10 +13,6 @@
 #include <string>
 
 #include "fogrig/rig/store_types.hpp"
-
-namespace SQLite {
-class Database;
-}
 
 namespace fogrig::rig::store::detail {
 
@@ -69,35 +68,55 @@ inline double real_or_nan(const SQLite::Column& c) {
   return c.isNull() ? std::nan("") : c.getDouble();
 }
 
-// Row binders: the column lists below and in the INSERT heads must agree.
+/// The row binders' view of a statement: the raw handle (one bind is a handful of instructions;
+/// the writer makes millions a second) and failures thrown as SQLite::Exception.
+class RowBinder {
+ public:
+  RowBinder(SQLite::Database& db, sqlite3_stmt* st) : db_(db), st_(st) {}
+  void i64(int i, std::int64_t v) { check(sqlite3_bind_int64(st_, i, v)); }
+  /// A double, or NULL when not finite (SQLite would store NaN as NULL anyway; be explicit).
+  void real(int i, double v) {
+    check(std::isfinite(v) ? sqlite3_bind_double(st_, i, v) : sqlite3_bind_null(st_, i));
+  }
+  /// Bound without a copy: `v` must outlive the statement's execution.
+  void text_no_copy(int i, const std::string& v) {
+    check(sqlite3_bind_text(st_, i, v.data(), static_cast<int>(v.size()), SQLITE_STATIC));
+  }
+
+ private:
+  void check(int rc) {
+    if (rc != SQLITE_OK) throw SQLite::Exception(db_.getHandle(), rc);
+  }
+  SQLite::Database& db_;
+  sqlite3_stmt* st_;
+};
+
+// Row binders: the column lists below and in the INSERT heads must agree. The run (the first
+// column) is bound by BulkInsert; a binder binds the rest of a row from parameter `i` on.
 inline constexpr const char* kSamplesInsert =
     "INSERT INTO samples (run_id, sample_index, t_ns, device_seq, device_t_ns, rate_dps, status, "
     "temperature_c, suspect) VALUES ";
 inline constexpr int kSamplesColumns = 9;
-inline void bind_sample(SQLite::Statement& st, int i, RunId run, const Sample& s) {
-  st.bind(i, static_cast<std::int64_t>(run));
-  st.bind(i + 1, static_cast<std::int64_t>(s.sample_index));
-  st.bind(i + 2, static_cast<std::int64_t>(s.t_ns));
-  st.bind(i + 3, static_cast<std::int64_t>(s.device_seq));
-  st.bind(i + 4, static_cast<std::int64_t>(s.device_t_ns));
-  bind_real(st, i + 5,
-            s.rate_dps);  // a non-finite value off the wire is NULL, never a failed batch
-  st.bind(i + 6, static_cast<std::int64_t>(s.status));
-  bind_real(st, i + 7, s.temperature_c);
-  st.bind(i + 8, static_cast<std::int64_t>(s.suspect ? 1 : 0));
+inline void bind_sample(RowBinder& b, int i, const Sample& s) {
+  b.i64(i, s.sample_index);
+  b.i64(i + 1, s.t_ns);
+  b.i64(i + 2, s.device_seq);
+  b.i64(i + 3, s.device_t_ns);
+  b.real(i + 4, s.rate_dps);  // a non-finite value off the wire is NULL, never a failed batch
+  b.i64(i + 5, s.status);
+  b.real(i + 6, s.temperature_c);
+  b.i64(i + 7, s.suspect ? 1 : 0);
 }
 
 inline constexpr const char* kFilteredInsert =
     "INSERT INTO filtered_samples (run_id, filter, sample_index, value, flag) VALUES ";
 inline constexpr int kFilteredColumns = 5;
 /// `filter` must outlive the statement's execution (bound without a copy).
-inline void bind_filtered(SQLite::Statement& st, int i, RunId run, const std::string& filter,
-                          const FilteredValue& v) {
-  st.bind(i, static_cast<std::int64_t>(run));
-  st.bindNoCopy(i + 1, filter);
-  st.bind(i + 2, static_cast<std::int64_t>(v.sample_index));
-  bind_real(st, i + 3, v.value);
-  st.bind(i + 4, static_cast<std::int64_t>(v.flag));
+inline void bind_filtered(RowBinder& b, int i, const std::string& filter, const FilteredValue& v) {
+  b.text_no_copy(i, filter);
+  b.i64(i + 1, v.sample_index);
+  b.real(i + 2, v.value);
+  b.i64(i + 3, v.flag);
 }
 
 }  // namespace fogrig::rig::store::detail
