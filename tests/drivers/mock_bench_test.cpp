@@ -65,6 +65,16 @@ class Mock {
     child_->write_stdin(line + "\n");
     return child_->wait_for_line("OK " + line, 10s).has_value();
   }
+  /// One counter of the mock's `stats` line (docs/mock.md); nullopt when absent.
+  std::optional<double> stat(const std::string& key) {
+    child_->write_stdin("stats\n");
+    const auto line = child_->wait_for_line("STATS", 10s);
+    if (!line) return std::nullopt;
+    std::istringstream in(*line);
+    for (std::string f; in >> f;)
+      if (f.rfind(key + "=", 0) == 0) return std::stod(f.substr(key.size() + 1));
+    return std::nullopt;
+  }
   /// SIGTERM, and wait: the truth log is flushed when it returns 0.
   std::optional<int> stop() {
     child_->signal(SIGTERM);
@@ -229,10 +239,20 @@ TEST_F(MockFog, StreamsStallsAndSurvivesUnplug) {
       if (e.kind == GKind::stall_cleared && e.frames_missed > 0) return &e;
     return nullptr;
   };
+  const auto stalled_before = mock.stat("fog_stalled");
+  ASSERT_TRUE(stalled_before);
   ASSERT_TRUE(mock.control("fault fog_stall 100"));
   ASSERT_TRUE(run_until(io, [&] { return injected_stall() != nullptr; }));
   ASSERT_NE(find(GKind::stall), nullptr);
-  EXPECT_NEAR(static_cast<double>(injected_stall()->frames_missed), 100.0, 10.0);
+  // The frames the mock held back, by its own count: ~100 for 100 ms at 1 kHz, more when its
+  // streamer thread woke late at the edges of the stall (a loaded host); the driver must see
+  // exactly those as missed.
+  const auto stalled_after = mock.stat("fog_stalled");
+  ASSERT_TRUE(stalled_after);
+  const auto held_back = static_cast<std::uint64_t>(*stalled_after - *stalled_before);
+  EXPECT_GE(held_back, 50u);
+  EXPECT_LT(held_back, 128u);
+  EXPECT_EQ(injected_stall()->frames_missed, held_back);
   // Unplug for 300 ms: LINK_DOWN, the pty comes back behind the same link, GAP, and samples again.
   const auto before = samples.size();
   ASSERT_TRUE(mock.control("fault fog_disconnect 300"));

@@ -333,8 +333,11 @@ TEST_F(ModbusTurntableCdab, WordOrderCdabSwapsEvery32BitValue) {
   EXPECT_FLOAT_EQ(table.axis(1).rate_dps, 10.0f);
 }
 
+// The timeouts of these tests also bound the requests that must succeed (configure, activate,
+// enable; writes are never retried), so they leave room for a loaded host's scheduling: the
+// table under test never answers the requests that are to time out, whatever the timeout.
 TEST_F(ModbusTurntable, SilentSlaveTimesOutAndTheLinkIsReopened) {
-  opt.response_timeout = 50ms;
+  opt.response_timeout = 500ms;
   opt.read_retries = 1;
   opt.reconnect_min = 20ms;
   auto t = active();
@@ -353,7 +356,7 @@ TEST_F(ModbusTurntable, SilentSlaveTimesOutAndTheLinkIsReopened) {
 }
 
 TEST_F(ModbusTurntable, AReadThatTimesOutOnceIsRetried) {
-  opt.response_timeout = 250ms;  // generous: a slow but answered read must not count as a timeout
+  opt.response_timeout = 1000ms;  // generous: a slow but answered read must not count as a timeout
   opt.read_retries = 1;
   auto t = make();
   ASSERT_FALSE(wait(io, [&](auto d) { t->async_configure(d); }));
@@ -367,7 +370,7 @@ TEST_F(ModbusTurntable, AReadThatTimesOutOnceIsRetried) {
 }
 
 TEST_F(ModbusTurntable, AGoWhoseReplyIsLostIsNotResentAndTheTableIsStopped) {
-  opt.response_timeout = 50ms;
+  opt.response_timeout = 500ms;
   opt.read_retries = 2;
   opt.reconnect_min = 20ms;
   auto t = active();
@@ -431,7 +434,7 @@ TEST_F(ModbusTurntable, SafetyStopIsConfirmedWhenTheTableAnswers) {
 }
 
 TEST_F(ModbusTurntable, LinkLostWhileMovingIsUnsafeAndStateIsReadOnReconnect) {
-  opt.response_timeout = 100ms;
+  opt.response_timeout = 500ms;
   opt.reconnect_min = 20ms;
   auto t = active();
   ASSERT_FALSE(wait(io, [&](auto d) { t->async_enable(1, true, d); }));

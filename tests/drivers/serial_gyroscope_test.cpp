@@ -254,14 +254,18 @@ TEST_F(Gyro, StallIsReportedAndClears) {
   ASSERT_FALSE(up(*g));
   pty.write(frames(0, 10));
   ASSERT_TRUE(run_until(io, [&] { return samples.size() >= 10; }));
+  // The stall timer runs from the port's opening: a host that paused this process for 50 ms
+  // before the first frames came saw a stall (and its end) already. The one under test follows.
+  events.clear();
+  const auto stalls0 = g->counters().stalls;
   ASSERT_TRUE(run_until(io, [&] { return saw(Kind::stall); }));
   EXPECT_EQ(find(Kind::stall)->start, samples.back().host_arrival());
   EXPECT_GE(find(Kind::stall)->at - samples.back().host_arrival(), 50ms);
-  EXPECT_EQ(g->counters().stalls, 1u);
+  EXPECT_EQ(g->counters().stalls - stalls0, 1u);
   pty.write(frames(15, 3));  // 10..14 never came
   ASSERT_TRUE(run_until(io, [&] { return saw(Kind::stall_cleared); }));
   EXPECT_EQ(find(Kind::stall_cleared)->frames_missed, 5u);
-  EXPECT_EQ(g->counters().stalls, 1u);
+  EXPECT_EQ(g->counters().stalls - stalls0, 1u);
 }
 
 TEST_F(Gyro, UnplugAndReplugReportsTheGapAndKeepsTheSamples) {

@@ -11,7 +11,10 @@
 
 #include <atomic>
 #include <cerrno>
+#include <algorithm>
 #include <cmath>
+#include <numbers>
+#include <optional>
 #include <thread>
 
 #include "fogrig/protocols/modbus_adu.hpp"
@@ -136,15 +139,26 @@ TEST_F(TcpMock, EveryModeReachesItsTargetWithinThePhysics) {
   c.remote_enable(1);
   // RATE 100 deg/s at 200 deg/s^2: 0.5 s ramp + lag + 0.2 s settle, simulated.
   c.must_write(tt::rate_demand(1, 100.0, 200.0, WordOrder::abcd));
+  // The go lands between t0 and t1 and AT_RATE between the last poll without it (p) and the
+  // first with it (q), all in the mock's simulated time: the physics' time T obeys
+  // p - t1 < T <= q - t0. Late polls or round trips only widen that bracket, so assert on its
+  // ends (at --speed 5 a 100 ms stall of this thread is 0.5 s simulated).
   const auto t0 = c.axis(1).timestamp_us;
   c.go(1);
+  const auto t1 = c.axis(1).timestamp_us;
+  auto p = t1;
   auto a = c.wait_axis(
-      1, [](const auto& x) { return has(x, tt::axis_status::AT_RATE); }, 10s);
+      1,
+      [&](const auto& x) {
+        if (has(x, tt::axis_status::AT_RATE)) return true;
+        p = x.timestamp_us;
+        return false;
+      },
+      10s);
   ASSERT_TRUE(a) << mock->log();
   EXPECT_NEAR(a->rate_dps, 100.0, 0.01);
-  const double took = (a->timestamp_us - t0) * 1e-6;
-  EXPECT_GT(took, 0.7);
-  EXPECT_LT(took, 1.2);
+  EXPECT_GT((a->timestamp_us - t0) * 1e-6, 0.7);  // not at rate before the ramp can end
+  EXPECT_LT((p - t1) * 1e-6, 1.2);                // nor still short of it well after
   // STOP, then POSITION 90 deg (the short way), RELATIVE -30, SINE, HOME, PROFILE.
   c.must_write(tt::axis_control_write(1, tt::axis_control::ENABLE | tt::axis_control::STOP));
   c.must_write(tt::axis_control_write(1, tt::axis_control::ENABLE));
@@ -159,24 +173,36 @@ TEST_F(TcpMock, EveryModeReachesItsTargetWithinThePhysics) {
   c.must_write(
       tt::position_demand(1, tt::Mode::relative_position, -30.0, 50.0, 100.0, WordOrder::abcd));
   c.go(1);
-  ASSERT_TRUE(c.wait_axis(
-      1, [](const auto& x) { return has(x, tt::axis_status::MOVING); }, 5s));
+  // In position at 60, not at the 90 it started from (the move itself is ~0.2 s of real time,
+  // too short to be sure a poll sees MOVING on a loaded machine).
   a = c.wait_axis(
-      1, [](const auto& x) { return has(x, tt::axis_status::IN_POSITION); }, 20s);
+      1,
+      [](const auto& x) {
+        return has(x, tt::axis_status::IN_POSITION) && std::abs(x.position_deg() - 60.0) < 1.0;
+      },
+      20s);
   ASSERT_TRUE(a);
   EXPECT_NEAR(a->position_deg(), 60.0, 0.001);
   c.must_write(tt::sine_demand(1, 5.0, 0.5, 0.0, 2, 0.0, WordOrder::abcd));
   c.go(1);
+  // 60 + 5 sin(pi t) for two cycles. The highest polled position is within the largest poll
+  // gap g (simulated) of a crest, so at least 65 - 5 (1 - cos(pi g / 2)); it never exceeds 65.
   double hi = -1e9;
+  double max_gap_s = 0.0;
+  std::optional<std::uint32_t> last_t;
   a = c.wait_axis(
       1,
       [&](const auto& x) {
         hi = std::max(hi, x.position_deg());
+        if (last_t) max_gap_s = std::max(max_gap_s, (x.timestamp_us - *last_t) * 1e-6);
+        last_t = x.timestamp_us;
         return has(x, tt::axis_status::IN_POSITION);
       },
       20s);
   ASSERT_TRUE(a);
-  EXPECT_NEAR(hi, 65.0, 0.05);
+  EXPECT_LE(hi, 65.001);
+  EXPECT_GE(hi, 65.0 - 5.0 * (1.0 - std::cos(std::numbers::pi * std::min(max_gap_s, 1.0) / 2.0)) - 0.001)
+      << "largest poll gap " << max_gap_s << " s";
   EXPECT_NEAR(a->position_deg(), 60.0, 0.001);
   c.must_write(tt::axis_control_write(1, tt::axis_control::ENABLE | tt::axis_control::HOME));
   c.must_write(tt::axis_control_write(1, tt::axis_control::ENABLE));
@@ -232,9 +258,17 @@ TEST_F(TcpMock, WatchdogStopsTheTable) {
   c.remote_enable(1);
   c.must_write(tt::rate_demand(1, 50.0, 500.0, WordOrder::abcd));
   c.go(1);
-  for (std::uint16_t hb = 1; hb < 20; ++hb) c.must_write(tt::heartbeat_write(hb));  // alive
+  // Alive: a heartbeat before every poll until the table is at speed, so no stall of this
+  // thread can let the 200 ms run out before the client means it to.
+  std::uint16_t hb = 0;
+  for (; hb < 19; ++hb) c.must_write(tt::heartbeat_write(hb + 1));
   ASSERT_TRUE(c.wait_axis(
-      1, [](const auto& x) { return x.rate_dps > 49.0f; }, 5s));
+      1,
+      [&](const auto& x) {
+        c.must_write(tt::heartbeat_write(++hb));
+        return x.rate_dps > 49.0f;
+      },
+      5s));
   EXPECT_EQ(c.axis(1).fault(), tt::FaultCode::none);
   // The client goes quiet (it only reads): within 200 ms the table trips and stops.
   const auto a = c.wait_axis(
@@ -244,7 +278,7 @@ TEST_F(TcpMock, WatchdogStopsTheTable) {
   EXPECT_TRUE(c.system().has(tt::sys_status::WATCHDOG_TRIPPED));
   ASSERT_TRUE(c.wait_axis(
       1, [](const auto& x) { return x.rate_dps == 0.0f; }, 5s));
-  EXPECT_EQ(c.system().heartbeat_echo, 19);
+  EXPECT_EQ(c.system().heartbeat_echo, hb);
 }
 
 TEST_F(TcpMock, SeveralClientsAtOnce) {

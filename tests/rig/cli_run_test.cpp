@@ -250,6 +250,17 @@ TEST(CliRun, MockLadderMatchesTruthLogAndRecoversCalibration) {
   EXPECT_GT(st.filtered(id, "ckf").size(), 1000u);
 }
 
+// The ladder plan with a 120 s rest at the end (6 s of wall time at --speed 20) for the fault
+// tests: without it steps 4 to 7 are ~0.6 s of wall time, and a loaded host that delays the
+// fault by that much would see the run complete instead.
+std::string ladder_plan_with_tail() {
+  return ladder_plan() + R"(
+[[steps]]
+kind = "rest"
+dwell_s = 120.0
+)";
+}
+
 // fogrig run against a mock the test controls; returns the child once `step N/` is printed.
 struct Running {
   TempDir dir;
@@ -302,28 +313,28 @@ struct Running {
 
 TEST(CliRun, TableFaultDuringARunAbortsAndTheTableEndsStopped) {
   Running r;
-  ASSERT_TRUE(r.start(ladder_plan(), "step 4/"));
+  ASSERT_TRUE(r.start(ladder_plan_with_tail(), "step 4/"));
   ASSERT_TRUE(r.mock->control("fault drive 1"));
   r.expect_aborted("FAULT", "interlock");
 }
 
 TEST(CliRun, GyroUnplugDuringARunAbortsAndTheTableEndsStopped) {
   Running r;
-  ASSERT_TRUE(r.start(ladder_plan(), "step 4/"));
+  ASSERT_TRUE(r.start(ladder_plan_with_tail(), "step 4/"));
   ASSERT_TRUE(r.mock->control("fault fog_disconnect 3000"));
   r.expect_aborted("gyro unplugged", "unplug");
 }
 
 TEST(CliRun, LinkLossDuringARunAbortsAndTheTableEndsStopped) {
   Running r;
-  ASSERT_TRUE(r.start(ladder_plan(), "step 4/"));
+  ASSERT_TRUE(r.start(ladder_plan_with_tail(), "step 4/"));
   ASSERT_TRUE(r.mock->control("fault drop_replies 20"));
   r.expect_aborted("LINK_DOWN", "link");
 }
 
 TEST(CliRun, SigkillOfFogrigLeavesARecoverableRunAndTheWatchdogStopsTheTable) {
   Running r;
-  ASSERT_TRUE(r.start(ladder_plan(), "step 4/"));
+  ASSERT_TRUE(r.start(ladder_plan_with_tail(), "step 4/"));
   r.fogrig->signal(SIGKILL);
   ASSERT_TRUE(r.fogrig->wait(20s).has_value());
   const auto rec = run({bin("fogrig"), "recover", "--db", r.db}, 30s);
