@@ -222,9 +222,16 @@ arw_deg_per_sqrt_h = 0.01
     c.go(1);
     EXPECT_TRUE(c.wait_axis(
         1, [](const auto& x) { return x.has(tt::axis_status::AT_RATE); }, 10s));
-    // Frames reach the reader a little after the table state they sense (tens of ms of wall
-    // time on a loaded machine, i.e. a second of simulated time here): skip 5 s of them.
-    const std::size_t from = r.sample_count() + 500;
+    // Frames reach the reader a little after the table state they sense: through the mock's
+    // queue and the pty, up to seconds of simulated time here on a loaded machine. So count by
+    // what the mock had sent when the table was seen at rate (the reader's sample i is the
+    // mock's frame i: nothing is lost here), plus 1 s of margin.
+    const auto sent = mock.stats();
+    if (!sent.count("fog_sent_frames")) {
+      ADD_FAILURE() << "no stats from the mock";
+      return 0.0;
+    }
+    const std::size_t from = static_cast<std::size_t>(sent.at("fog_sent_frames")) + 100;
     if (!r.wait_samples(from + 2000, 20s)) {  // 20 s at the rate
       ADD_FAILURE() << "the FOG stream stopped";
       return 0.0;
