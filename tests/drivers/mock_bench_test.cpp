@@ -70,10 +70,10 @@ class Mock {
     child_->write_stdin("stats\n");
     const auto line = child_->wait_for_line("STATS", 10s);
     if (!line) return std::nullopt;
-    std::istringstream in(*line);
-    for (std::string f; in >> f;)
-      if (f.rfind(key + "=", 0) == 0) return std::stod(f.substr(key.size() + 1));
-    return std::nullopt;
+    const auto kv = fogrig::test::parse_kv(*line);
+    const auto it = kv.find(key);
+    if (it == kv.end()) return std::nullopt;
+    return it->second;
   }
   /// SIGTERM, and wait: the truth log is flushed when it returns 0.
   std::optional<int> stop() {

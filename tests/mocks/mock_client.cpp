@@ -15,17 +15,6 @@ namespace tt = protocols::turntable;
 namespace kvh = protocols::kvh;
 using Clock = std::chrono::steady_clock;
 
-std::map<std::string, double> parse_kv(const std::string& line) {
-  std::map<std::string, double> m;
-  std::istringstream in(line);
-  for (std::string w; in >> w;) {
-    const auto eq = w.find('=');
-    if (eq == std::string::npos) continue;
-    m[w.substr(0, eq)] = std::stod(w.substr(eq + 1));
-  }
-  return m;
-}
-
 // ---- MockProcess -------------------------------------------------------------------------------
 
 MockProcess::MockProcess(const std::vector<std::string>& args, const TempDir& dir)

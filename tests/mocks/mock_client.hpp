@@ -127,7 +127,4 @@ class FogReader {
   std::thread thread_;
 };
 
-/// Splits "k=v k=v" into a map (values as numbers).
-std::map<std::string, double> parse_kv(const std::string& line);
-
 }  // namespace fogrig::test

@@ -313,4 +313,15 @@ void write_file(const std::string& path, const std::string& data) {
   f << data;
 }
 
+std::map<std::string, double> parse_kv(const std::string& line) {
+  std::map<std::string, double> m;
+  std::istringstream in(line);
+  for (std::string w; in >> w;) {
+    const auto eq = w.find('=');
+    if (eq == std::string::npos) continue;
+    m[w.substr(0, eq)] = std::stod(w.substr(eq + 1));
+  }
+  return m;
+}
+
 }  // namespace fogrig::test

@@ -5,6 +5,7 @@
 #include <sys/types.h>
 
 #include <chrono>
+#include <map>
 #include <optional>
 #include <string>
 #include <vector>
@@ -85,5 +86,9 @@ std::string read_file(const std::string& path);
 /// The lines of `text`, without their '\n'.
 std::vector<std::string> split_lines(const std::string& text);
 void write_file(const std::string& path, const std::string& data);
+
+/// Splits "k=v k=v" into a map (values as numbers; words without '=' are skipped), e.g. the
+/// mock's `STATS ...` line.
+std::map<std::string, double> parse_kv(const std::string& line);
 
 }  // namespace fogrig::test
