@@ -117,9 +117,10 @@ TEST(TableMapErrors, CommandWriteLimit) {
   // 62 f32 registers = 124 contiguous registers in one command.
   std::string writes;
   for (int i = 0; i < 62; ++i) {
-    regs += "R" + std::to_string(i) + " = { area = \"holding\", offset = " + std::to_string(0x10 + 2 * i) +
-            ", type = \"f32\" }\n";
-    writes += std::string(i ? ", " : "") + "\"R" + std::to_string(i) + "\"";
+    // append, not "R" + std::to_string(i): GCC 12's -O3 -Wrestrict false positive (PR105329)
+    regs.append("R").append(std::to_string(i)).append(" = { area = \"holding\", offset = ");
+    regs.append(std::to_string(0x10 + 2 * i)).append(", type = \"f32\" }\n");
+    writes.append(i ? ", " : "").append("\"R").append(std::to_string(i)).append("\"");
   }
   auto text = kHead + kAxis;
   text.insert(text.find("[axis.controls]"), regs + "\n");

@@ -267,7 +267,9 @@ std::vector<an::SegmentMetrics> table2_metrics(const Table2& t, std::span<const 
   for (const auto* n : {"ckf", "rwe-akfg", "dmakf", "dfakf"}) est.push_back(run_plain(n, t.z, seed));
   est.emplace_back(cskf.begin(), cskf.end());
   std::vector<an::NamedSeries> named;
-  for (std::size_t i = 0; i < est.size(); ++i) named.push_back({"f" + std::to_string(i), est[i]});
+  // append, not "f" + std::to_string(i): GCC 12's -O3 -Wrestrict false positive (PR105329)
+  for (std::size_t i = 0; i < est.size(); ++i)
+    named.push_back({std::string("f").append(std::to_string(i)), est[i]});
   const auto met = an::segment_metrics(t.prof.truth_dps, named, t.segs, kFs);
   return met.per_filter.back();
 }

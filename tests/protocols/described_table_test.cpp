@@ -358,7 +358,8 @@ TEST(DescribedTableV1, DecodesRandomBlocksAsTodaysCodec) {
       EXPECT_EQ(*reading.raw(reg("AXIS_SAMPLE_COUNTER"), axis), t.sample_counter);
       // Flags: every STATUS bit by name; the names list as status_bits_to_string does.
       std::string names;
-      for (const auto n : reading.flags_on(axis)) names += (names.empty() ? "" : "|") + std::string(n);
+      for (const auto n : reading.flags_on(axis))  // append, not "|" + string: PR105329
+        names.append(names.empty() ? "" : "|").append(n);
       EXPECT_EQ(names.empty() ? std::string("-") : names, tt::status_bits_to_string(t.status));
       EXPECT_EQ(reading.has(dev::FlagRole::at_rate, axis), t.has(tt::axis_status::AT_RATE));
       EXPECT_EQ(reading.has(dev::FlagRole::rejected, axis), t.has(tt::axis_status::CMD_REJECTED));
@@ -401,7 +402,8 @@ TEST(DescribedTableV1, DecodesRandomBlocksAsTodaysCodec) {
       same("SAMPLE_COUNTER", 0, s.sample_counter);
       same("HEARTBEAT_ECHO", 0, s.heartbeat_echo);
       names.clear();
-      for (const auto n : reading.flags_on(0)) names += (names.empty() ? "" : "|") + std::string(n);
+      for (const auto n : reading.flags_on(0))  // append, not "|" + string: PR105329
+        names.append(names.empty() ? "" : "|").append(n);
       EXPECT_EQ(names.empty() ? std::string("-") : names, tt::sys_status_bits_to_string(s.sys_status));
       if (HasFailure()) return;
     }

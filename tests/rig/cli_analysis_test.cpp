@@ -24,8 +24,11 @@ namespace {
 void write_npy(const std::string& path, const std::vector<double>& v, int version = 1,
                const std::string& descr = "<f8", const std::string& shape = "",
                const std::string& order = "False", std::size_t drop_bytes = 0) {
+  // append, not "(" + std::to_string(...): GCC 12's -O3 -Wrestrict false positive (PR105329)
+  std::string dims = shape;
+  if (dims.empty()) dims.append("(").append(std::to_string(v.size())).append(",)");
   std::string header = "{'descr': '" + descr + "', 'fortran_order': " + order + ", 'shape': " +
-                       (shape.empty() ? "(" + std::to_string(v.size()) + ",)" : shape) + ", }";
+                       dims + ", }";
   const std::size_t pre = version == 1 ? 10 : 12;
   while ((pre + header.size() + 1) % 64 != 0) header += ' ';
   header += '\n';
