@@ -18,6 +18,7 @@
 #include <thread>
 #include <variant>
 
+#include "fogrig/drivers/host_port.hpp"
 #include "fogrig/mocks/bench.hpp"
 #include "fogrig/mocks/config.hpp"
 #include "fogrig/mocks/control.hpp"
@@ -197,18 +198,12 @@ void apply_initial_faults(Parts& b) {
   b.mb_faults.set_exception(static_cast<std::uint8_t>(f.exception), f.exception_count);
 }
 
-bool split_host_port(const std::string& s, std::string& host, std::uint16_t& port) {
-  const auto colon = s.rfind(':');
-  if (colon == std::string::npos || colon == 0) return false;
-  host = s.substr(0, colon);
-  if (host == "localhost") host = "127.0.0.1";
-  const std::string p = s.substr(colon + 1);
-  if (p.empty() || p.size() > 5 || p.find_first_not_of("0123456789") != std::string::npos)
-    return false;
-  const unsigned long v = std::stoul(p);
-  if (v > 65535) return false;
-  port = static_cast<std::uint16_t>(v);
-  return true;
+// --tcp HOST:PORT by the one endpoint grammar (fogrig/drivers/host_port.hpp), port 0 allowed
+// (a free one); `localhost` is 127.0.0.1 (the server binds IPv4 only). Throws HostPortError.
+void split_host_port(const std::string& s, std::string& host, std::uint16_t& port) {
+  const auto hp = drivers::parse_host_port(s, drivers::PortRule::zero_ok);
+  host = hp.host == "localhost" ? "127.0.0.1" : hp.host;
+  port = *hp.port;
 }
 
 }  // namespace
@@ -235,10 +230,13 @@ int run_mock(const RunOptions& opt) {
   }
   std::string host;
   std::uint16_t port = 0;
-  if (!opt.tcp.empty() && !split_host_port(opt.tcp, host, port)) {
-    std::fprintf(stderr, "fogrig-mock: --tcp: expected HOST:PORT (e.g. 127.0.0.1:0), got \"%s\"\n",
-                 opt.tcp.c_str());
-    return 2;
+  if (!opt.tcp.empty()) {
+    try {
+      split_host_port(opt.tcp, host, port);
+    } catch (const drivers::HostPortError& e) {
+      std::fprintf(stderr, "fogrig-mock: --tcp: expected HOST:PORT: %s\n", e.what());
+      return 2;
+    }
   }
 
   // Signals are taken by the main loop only: block them before any thread starts.

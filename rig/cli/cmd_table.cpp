@@ -75,9 +75,12 @@ class Session {
   Session(Context& ctx, const LinkArgs& a, bool poll) {
     drivers::TurntableEndpoint ep;
     if (!a.tcp.empty()) {
-      const auto parsed = drivers::TurntableEndpoint::parse_tcp(a.tcp);
-      if (!parsed) throw Failure(kExitUsage, "--tcp: expected HOST:PORT, got '" + a.tcp + "'");
-      ep = *parsed;
+      try {
+        const auto hp = drivers::parse_host_port(a.tcp, drivers::PortRule::required);
+        ep = drivers::TurntableEndpoint::tcp(hp.host, *hp.port);
+      } catch (const drivers::HostPortError& e) {
+        throw Failure(kExitUsage, std::string("--tcp: expected HOST:PORT: ") + e.what());
+      }
     } else if (!a.rtu.empty()) {
       ep = drivers::TurntableEndpoint::rtu(a.rtu);
       ep.baud = a.baud;

@@ -5,6 +5,7 @@
 #include <cmath>
 #include <stdexcept>
 
+#include "fogrig/drivers/host_port.hpp"
 #include "fogrig/rig/plan_loader.hpp"
 
 namespace fogrig::rig::plan {
@@ -118,28 +119,9 @@ const char* to_string(Direction d) noexcept {
 }
 
 std::optional<std::pair<std::string, std::uint16_t>> parse_host_port(std::string_view text) {
-  std::string host;
-  std::string_view port;
-  if (!text.empty() && text.front() == '[') {
-    const auto close = text.find(']');
-    if (close == std::string_view::npos || close + 1 >= text.size() || text[close + 1] != ':')
-      return std::nullopt;
-    host = std::string(text.substr(1, close - 1));
-    port = text.substr(close + 2);
-  } else {
-    const auto colon = text.rfind(':');
-    if (colon == std::string_view::npos || text.find(':') != colon) return std::nullopt;
-    host = std::string(text.substr(0, colon));
-    port = text.substr(colon + 1);
-  }
-  if (host.empty() || port.empty() || port.size() > 5) return std::nullopt;
-  unsigned value = 0;
-  for (const char c : port) {
-    if (c < '0' || c > '9') return std::nullopt;
-    value = value * 10 + static_cast<unsigned>(c - '0');
-  }
-  if (value == 0 || value > 65535) return std::nullopt;
-  return std::make_pair(host, static_cast<std::uint16_t>(value));
+  const auto hp = drivers::try_parse_host_port(text, drivers::PortRule::required);
+  if (!hp) return std::nullopt;
+  return std::make_pair(hp->host, *hp->port);
 }
 
 void apply_overrides(Plan& plan, const EndpointOverrides& o) {
@@ -147,12 +129,15 @@ void apply_overrides(Plan& plan, const EndpointOverrides& o) {
     throw std::invalid_argument("give the table either a TCP endpoint or an RTU device, not both");
   auto& t = plan.devices.table;
   if (o.table_tcp) {
-    const auto hp = parse_host_port(*o.table_tcp);
-    if (!hp)
-      throw std::invalid_argument("bad table endpoint '" + *o.table_tcp + "' (want HOST:PORT)");
+    drivers::HostPort hp;
+    try {
+      hp = drivers::parse_host_port(*o.table_tcp, drivers::PortRule::required);
+    } catch (const drivers::HostPortError& e) {
+      throw std::invalid_argument("bad table endpoint: " + std::string(e.what()));
+    }
     t.transport = TableTransport::tcp;
-    t.host = hp->first;
-    t.port = hp->second;
+    t.host = hp.host;
+    t.port = *hp.port;
   }
   if (o.table_rtu) {
     if (o.table_rtu->empty()) throw std::invalid_argument("empty RTU device name");

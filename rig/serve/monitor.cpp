@@ -46,6 +46,7 @@
 #include "api.hpp"
 #include "api_pool.hpp"
 #include "assets.hpp"
+#include "fogrig/drivers/host_port.hpp"
 
 namespace fogrig::rig {
 
@@ -59,35 +60,21 @@ using Clock = std::chrono::steady_clock;
 
 namespace {
 
+// The listen address by the one endpoint grammar (fogrig/drivers/host_port.hpp), port 0 allowed
+// (a free one); `localhost` is 127.0.0.1; the host must be an IP address (a listener binds one).
 tcp::endpoint parse_listen(const std::string& s) {
-  std::string host, port;
-  if (!s.empty() && s.front() == '[') {
-    const auto close = s.find(']');
-    if (close == std::string::npos || close + 1 >= s.size() || s[close + 1] != ':')
-      throw std::invalid_argument("--listen: expected [IPv6]:PORT, got '" + s + "'");
-    host = s.substr(1, close - 1);
-    port = s.substr(close + 2);
-  } else {
-    const auto colon = s.rfind(':');
-    if (colon == std::string::npos)
-      throw std::invalid_argument("--listen: expected HOST:PORT, got '" + s + "'");
-    host = s.substr(0, colon);
-    port = s.substr(colon + 1);
+  drivers::HostPort hp;
+  try {
+    hp = drivers::parse_host_port(s, drivers::PortRule::zero_ok);
+  } catch (const drivers::HostPortError& e) {
+    throw std::invalid_argument(std::string("--listen: ") + e.what());
   }
-  if (host == "localhost") host = "127.0.0.1";
+  const std::string host = hp.host == "localhost" ? "127.0.0.1" : hp.host;
   boost::system::error_code ec;
   const auto addr = net::ip::make_address(host, ec);
   if (ec)
     throw std::invalid_argument("--listen: '" + host + "' is not an IP address (in '" + s + "')");
-  unsigned long p = 0;
-  try {
-    std::size_t used = 0;
-    p = std::stoul(port, &used);
-    if (used != port.size() || p > 65535) throw std::out_of_range("port");
-  } catch (const std::exception&) {
-    throw std::invalid_argument("--listen: bad port '" + port + "' (in '" + s + "')");
-  }
-  return {addr, static_cast<unsigned short>(p)};
+  return {addr, *hp.port};
 }
 
 ojson finite(double v) {
@@ -1092,18 +1079,10 @@ bool Monitor::Impl::evict_idle() {
 }
 
 bool Monitor::Impl::host_allowed(std::string_view host_header) const {
-  const std::string h = lower(host_header);
-  std::string name;
-  if (!h.empty() && h.front() == '[') {
-    const auto close = h.find(']');
-    if (close == std::string::npos) return false;
-    if (close + 1 < h.size() && h[close + 1] != ':') return false;
-    name = h.substr(1, close - 1);
-  } else {
-    const auto colon = h.find(':');
-    if (colon != std::string::npos && h.find(':', colon + 1) != std::string::npos) return false;
-    name = h.substr(0, colon);
-  }
+  // HOST or HOST:PORT (an IPv6 address in brackets), by the one endpoint grammar.
+  const auto hp = drivers::try_parse_host_port(lower(host_header), drivers::PortRule::optional);
+  if (!hp) return false;
+  std::string name = hp->host;
   if (!name.empty() && name.back() == '.') name.pop_back();
   if (name.empty()) return false;
   if (name == "localhost") return true;

@@ -2,7 +2,7 @@
 # 127.0.0.1 and ptys / socketpairs fed by the test; plus an independent Modbus peer (pymodbus).
 fogrig_add_tests(fogrig_drivers_tests LABEL unit
   SOURCES test_table.cpp modbus_turntable_test.cpp modbus_error_test.cpp serial_gyroscope_test.cpp
-          rate_check_test.cpp described_confirm_test.cpp
+          rate_check_test.cpp described_confirm_test.cpp host_port_test.cpp
   LIBS fogrig::drivers fogrig::protocols fogrig::devices PkgConfig::MODBUS)
 target_include_directories(fogrig_drivers_tests PRIVATE ${PROJECT_SOURCE_DIR}/drivers/src)
 

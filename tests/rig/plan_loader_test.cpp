@@ -685,6 +685,33 @@ TEST(PlanOverrides, HostPortParsing) {
   EXPECT_FALSE(plan::parse_host_port("a:b:c"));
 }
 
+// Issue 18: plans and `fogrig run --table` read endpoints by the one grammar
+// (drivers/host_port.hpp): `[v6]:port`, and `fe80::1:502` read as fogrig table --tcp, --listen
+// and fogrig-mock --tcp always read it (plans refused it before); errors say what is wrong.
+TEST(PlanOverrides, EndpointsByTheOneGrammar) {
+  std::string head = kHead;
+  head.replace(head.find("127.0.0.1:1502"), 14, "fe80::1:502");
+  auto r = plan::parse_plan(head + "[[steps]]\nkind = \"rest\"\ndwell_s = 1\n", "t.toml");
+  ASSERT_TRUE(r.ok()) << dump(r);
+  auto p = *r.plan;
+  EXPECT_EQ(p.devices.table.host, "fe80::1");
+  EXPECT_EQ(p.devices.table.port, 502);
+  plan::EndpointOverrides o;
+  o.table_tcp = "[fe80::2%eth0]:1602";
+  plan::apply_overrides(p, o);
+  EXPECT_EQ(p.devices.table.host, "fe80::2%eth0");
+  EXPECT_EQ(p.devices.table.port, 1602);
+  o.table_tcp = "::1";
+  try {
+    plan::apply_overrides(p, o);
+    ADD_FAILURE() << "an IPv6 address without a port was taken";
+  } catch (const std::invalid_argument& e) {
+    EXPECT_STREQ(e.what(),
+                 "bad table endpoint: '::1' is an IPv6 address without a port (want [::1]:PORT)");
+  }
+  EXPECT_EQ(p.devices.table.port, 1602) << "a refused override changes nothing";
+}
+
 TEST(PlanModel, EarthRateAlongTheInputAxis) {
   plan::Mounting m;
   m.latitude_deg = 30.0;

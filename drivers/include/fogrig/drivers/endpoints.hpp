@@ -9,6 +9,7 @@
 
 #include "fogrig/protocols/kvh_frame.hpp"
 #include "fogrig/protocols/turntable_map.hpp"
+#include "fogrig/drivers/host_port.hpp"
 #include "fogrig/drivers/units.hpp"
 
 namespace fogrig::drivers {
@@ -37,7 +38,8 @@ struct TurntableEndpoint {
     e.device = std::move(device);
     return e;
   }
-  /// "HOST:PORT" (also "[v6addr]:PORT"); nullopt when malformed.
+  /// "HOST:PORT" (also "[v6addr]:PORT"; the grammar of host_port.hpp); nullopt when malformed
+  /// (parse_host_port() says why).
   [[nodiscard]] static std::optional<TurntableEndpoint> parse_tcp(std::string_view text);
   /// For people (logs, messages): "tcp://HOST:PORT" or "rtu:DEV BAUD 8PS", e.g.
   /// "rtu:/dev/ttyUSB0 115200 8E1".
@@ -115,24 +117,13 @@ struct GyroOptions {
 // ---- inline definitions --------------------------------------------------------------------
 
 inline std::optional<TurntableEndpoint> TurntableEndpoint::parse_tcp(std::string_view text) {
-  const auto colon = text.rfind(':');
-  if (colon == std::string_view::npos || colon == 0 || colon + 1 == text.size())
-    return std::nullopt;
-  std::string_view host = text.substr(0, colon);
-  if (host.size() >= 2 && host.front() == '[' && host.back() == ']')
-    host = host.substr(1, host.size() - 2);
-  unsigned long port = 0;
-  for (const char c : text.substr(colon + 1)) {
-    if (c < '0' || c > '9') return std::nullopt;
-    port = port * 10 + static_cast<unsigned long>(c - '0');
-    if (port > 65535) return std::nullopt;
-  }
-  if (host.empty() || port == 0) return std::nullopt;
-  return tcp(std::string(host), static_cast<std::uint16_t>(port));
+  const auto hp = try_parse_host_port(text, PortRule::required);
+  if (!hp) return std::nullopt;
+  return tcp(hp->host, *hp->port);
 }
 
 inline std::string TurntableEndpoint::describe() const {
-  if (transport == Transport::tcp) return "tcp://" + host + ":" + std::to_string(port);
+  if (transport == Transport::tcp) return "tcp://" + format_host_port(host, port);
   // For people: "rtu:/dev/ttyUSB0 115200 8E1" (device, baud, data bits / parity / stop bits).
   return "rtu:" + device + " " + std::to_string(baud) + " 8" + std::string(1, parity) +
          std::to_string(stop_bits);

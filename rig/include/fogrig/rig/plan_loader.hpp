@@ -84,7 +84,8 @@ void apply_overrides(Plan& plan, const EndpointOverrides& overrides);
 /// after apply_overrides. Diagnostics carry no file position.
 [[nodiscard]] std::vector<Diagnostic> check_devices(const Plan& plan);
 
-/// Parses "HOST:PORT" (IPv4, a name, or "[v6]:port"); nullopt when malformed or port is 0.
+/// Parses "HOST:PORT" (IPv4, a name, or "[v6]:port"; drivers::parse_host_port, the one grammar
+/// of endpoints: fogrig/drivers/host_port.hpp); nullopt when malformed or port is 0.
 [[nodiscard]] std::optional<std::pair<std::string, std::uint16_t>> parse_host_port(
     std::string_view text);
 
