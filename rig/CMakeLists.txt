@@ -1,29 +1,15 @@
 # fogrig::rig: the application. plan/ (TOML plans, validation), run/ (runner, interlocks, live
-# filters), store/ (SQLite run store), serve/ (HTTP/WebSocket monitor), cli/ (the subcommands).
-# Sees only fogrig::driver_api; rig/app/main.cpp (the `fogrig` executable) links the real drivers.
-add_library(fogrig_rig
-  cli/register.cpp
-  cli/gyro_options.cpp
-  cli/cmd_ports.cpp
-  cli/cmd_decode.cpp
-  cli/cmd_selfcheck.cpp
-  cli/cmd_filter.cpp
-  cli/series_input.cpp
-  cli/cmd_allan.cpp
-  cli/cmd_calibrate.cpp
-  cli/cmd_replicate.cpp
-  cli/cmd_table.cpp
-  cli/cmd_gyro.cpp)
+# filters), store/ (SQLite run store), analysis/ (analyses and views of stored runs), serve/
+# (HTTP/WebSocket monitor), session/ (a run's setup: database, resume, mock bench, devices,
+# monitor). Sees only fogrig::driver_api. The subcommands (cli/) and rig/app/main.cpp are the
+# `fogrig` executable, which alone links the real drivers and CLI11.
+add_library(fogrig_rig)
 add_library(fogrig::rig ALIAS fogrig_rig)
 target_include_directories(fogrig_rig PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/include
                                        PRIVATE ${CMAKE_CURRENT_SOURCE_DIR})
 target_link_libraries(fogrig_rig
-  PUBLIC fogrig::driver_api fogrig::protocols fogrig::filters fogrig::devices CLI11::CLI11
+  PUBLIC fogrig::driver_api fogrig::protocols fogrig::filters fogrig::devices
   PRIVATE nlohmann_json::nlohmann_json fogrig::warnings)
-
-add_executable(fogrig app/main.cpp)
-target_link_libraries(fogrig PRIVATE fogrig::rig fogrig::drivers fogrig::version fogrig::warnings)
-set_target_properties(fogrig PROPERTIES RUNTIME_OUTPUT_DIRECTORY ${PROJECT_BINARY_DIR}/bin)
 
 # plan/ (experiment plans: TOML loading, checks, timeline) and store/ (the SQLite run store).
 target_sources(fogrig_rig PRIVATE
@@ -47,14 +33,7 @@ target_sources(fogrig_rig PRIVATE
   store/schema.cpp
   store/run_store.cpp
   store/run_recorder.cpp
-  store/logical_run.cpp
-  cli/store_options.cpp
-  cli/cmd_plan.cpp
-  cli/cmd_devices.cpp
-  cli/cmd_runs.cpp
-  cli/cmd_show.cpp
-  cli/cmd_export.cpp
-  cli/cmd_recover.cpp)
+  store/logical_run.cpp)
 target_link_libraries(fogrig_rig PRIVATE tomlplusplus::tomlplusplus SQLiteCpp SQLite::SQLite3
                                          nlohmann_json::nlohmann_json)
 
@@ -77,33 +56,68 @@ target_sources(fogrig_rig PRIVATE
   analysis/segments_run.cpp
   analysis/calibration_run.cpp
   analysis/refilter.cpp
-  cli/run_analysis_cli.cpp
-  cli/cmd_segments.cpp
-  cli/cmd_refilter.cpp)
+  analysis/run_views.cpp)
 target_link_libraries(fogrig_rig PUBLIC nlohmann_json::nlohmann_json)
-# run/ (the runner: state machine, interlocks, live filters, terminal progress) and `fogrig run`.
+# run/ (the runner: state machine, interlocks, live filters, terminal progress).
 target_sources(fogrig_rig PRIVATE
   run/runner.cpp
   run/filter_pipeline.cpp
-  run/progress_sink.cpp
-  cli/mock_bench.cpp
-  cli/cmd_run.cpp)
+  run/progress_sink.cpp)
 target_link_libraries(fogrig_rig PRIVATE fogrig::version)
+
+# session/: a run's setup around the runner (session.hpp): what `fogrig run` and the tests use.
+target_sources(fogrig_rig PRIVATE
+  session/session.cpp
+  session/mock_bench.cpp)
 
 # serve/: the web monitor, `fogrig serve` and `fogrig report` (issue 8).
 include(serve/serve.cmake)
 
-# cli/: every subcommand includes CLI11, whose header-only code is ~14 s of each file's compile
-# in the dev build (ASan + UBSan); built as two unity batches instead of 25 files, that is ~5
+# cli/ and app/: the `fogrig` executable, its subcommands (thin: parse, call the library, print).
+# CLI11 is the executable's alone (PRIVATE); what the subcommands share with the library (the
+# JSON forms of stored runs, a run's session) is in the library.
+add_executable(fogrig
+  app/main.cpp
+  cli/register.cpp
+  cli/gyro_options.cpp
+  cli/cmd_ports.cpp
+  cli/cmd_decode.cpp
+  cli/cmd_selfcheck.cpp
+  cli/cmd_filter.cpp
+  cli/series_input.cpp
+  cli/cmd_allan.cpp
+  cli/cmd_calibrate.cpp
+  cli/cmd_replicate.cpp
+  cli/cmd_table.cpp
+  cli/cmd_gyro.cpp
+  cli/store_options.cpp
+  cli/cmd_plan.cpp
+  cli/cmd_devices.cpp
+  cli/cmd_runs.cpp
+  cli/cmd_show.cpp
+  cli/cmd_export.cpp
+  cli/cmd_recover.cpp
+  cli/run_analysis_cli.cpp
+  cli/cmd_segments.cpp
+  cli/cmd_refilter.cpp
+  cli/cmd_run.cpp
+  cli/cmd_serve.cpp
+  cli/cmd_report.cpp)
+target_link_libraries(fogrig PRIVATE fogrig::rig fogrig::drivers fogrig::version CLI11::CLI11
+                                     nlohmann_json::nlohmann_json fogrig::warnings)
+set_target_properties(fogrig PROPERTIES RUNTIME_OUTPUT_DIRECTORY ${PROJECT_BINARY_DIR}/bin)
+
+# Every subcommand includes CLI11, whose header-only code is ~14 s of each file's compile in the
+# dev build (ASan + UBSan); built as two unity batches instead of 25 files, that is ~5
 # CPU-minutes less per clean build. Each file still compiles on its own: shared helpers are in
 # cli_util.hpp, not copied into anonymous namespaces (where a batch would see them twice).
-get_target_property(fogrig_rig_sources fogrig_rig SOURCES)
+get_target_property(fogrig_cli_sources fogrig SOURCES)
 set(fogrig_cli_i 0)
-foreach(src IN LISTS fogrig_rig_sources)
+foreach(src IN LISTS fogrig_cli_sources)
   if(src MATCHES "^cli/.*\\.cpp$")
     math(EXPR fogrig_cli_g "${fogrig_cli_i} % 2")
     set_source_files_properties(${src} PROPERTIES UNITY_GROUP cli${fogrig_cli_g})
     math(EXPR fogrig_cli_i "${fogrig_cli_i} + 1")
   endif()
 endforeach()
-set_target_properties(fogrig_rig PROPERTIES UNITY_BUILD ON UNITY_BUILD_MODE GROUP)
+set_target_properties(fogrig PROPERTIES UNITY_BUILD ON UNITY_BUILD_MODE GROUP)

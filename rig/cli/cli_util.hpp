@@ -7,6 +7,8 @@
 #include <optional>
 #include <string_view>
 
+#include "fogrig/rig/run_views.hpp"
+
 namespace fogrig::cli {
 
 struct FileCloser {
@@ -23,11 +25,7 @@ inline std::string_view trim(std::string_view s) {
   return s;
 }
 
-/// The value, or JSON null when there is none.
-template <class T>
-nlohmann::json or_null(const std::optional<T>& v) {
-  return v ? nlohmann::json(*v) : nlohmann::json(nullptr);
-}
+using rig::analysis::or_null;  // the value, or JSON null when there is none
 template <class T>
 nlohmann::ordered_json ordered_or_null(const std::optional<T>& v) {
   return v ? nlohmann::ordered_json(*v) : nlohmann::ordered_json(nullptr);

@@ -2,9 +2,6 @@
 // every step with the interlocks, record into the run store with live filtering, show progress.
 #include <unistd.h>
 
-#include <boost/asio/io_context.hpp>
-#include <chrono>
-#include <cmath>
 #include <cstdio>
 #include <memory>
 #include <optional>
@@ -14,14 +11,10 @@
 
 #include "cli.hpp"
 #include "context.hpp"
-#include "fogrig/drivers/input_checks.hpp"
-#include "fogrig/rig/monitor.hpp"
 #include "fogrig/rig/plan_loader.hpp"
 #include "fogrig/rig/plan_timeline.hpp"
 #include "fogrig/rig/progress_sink.hpp"
-#include "fogrig/rig/runner.hpp"
-#include "fogrig/rig/version.hpp"
-#include "mock_bench.hpp"
+#include "fogrig/rig/session.hpp"
 #include "store_options.hpp"
 
 namespace fogrig::cli {
@@ -64,149 +57,46 @@ plan::Plan load_checked(const RunArgs& a) {
   return std::move(*r.plan);
 }
 
-drivers::TurntableOptions table_options(const plan::TableLink& t) {
-  drivers::TurntableOptions o;
-  o.word_order = t.word_order;
-  o.response_timeout = t.response_timeout;
-  o.poll_period = std::chrono::milliseconds(
-      t.poll_hz > 0 ? static_cast<long long>(std::llround(1000.0 / t.poll_hz)) : 0);
-  return o;
-}
-
 void run_plan(RunArgs a, Context& ctx) {
   if (a.monitor && a.monitor->empty()) a.monitor = kDefaultMonitorAddr;  // bare --monitor
   plan::Plan p = load_checked(a);
-  if (!a.campaign.empty()) p.campaign = a.campaign;
-  if (!(a.speed > 0.0) || !std::isfinite(a.speed)) throw Failure(kExitUsage, "--speed must be > 0");
-  if (a.mock && (!a.table_tcp.empty() || !a.gyro_port.empty()))
-    throw Failure(kExitUsage, "--mock starts its own bench: drop --table / --gyro");
-  if (!a.mock_config.empty()) {  // fogrig-mock reads it; refused here before anything starts
-    try {
-      ::close(input::open_regular(a.mock_config, input::kMaxTomlBytes));
-    } catch (const input::DocumentError& e) {
-      throw Failure(kExitUsage, std::string("--mock-config: ") + e.what());
-    }
-  }
-
-  // The live monitor (`--monitor [ADDR]`) binds first: a malformed, busy or unusable address is
-  // refused before the database is created or the mock started, and before anything moves. It
-  // is fed on this io_context (a LiveSink) but serves the web clients from its own thread and
-  // workers, so no client can delay acquisition (its limits: docs/monitor.md, "Limits"); it
-  // accepts once started, below.
-  boost::asio::io_context io;
-  std::unique_ptr<rig::Monitor> monitor;
-  if (a.monitor) {
-    rig::MonitorOptions mo;
-    mo.listen = *a.monitor;
-    mo.db_path = a.db;
-    try {
-      monitor = std::make_unique<rig::Monitor>(io, mo);
-    } catch (const std::exception& e) {
-      throw Failure(kExitUsage, "--monitor " + *a.monitor + ": " + e.what());
-    }
-  }
-
-  // Open the database (and find where a resume continues) before anything is started.
-  std::unique_ptr<store::RunStore> st;
+  // The setup (monitor, database, recovery, resume, mock, endpoints, devices) is the library's
+  // (rig::Session); a refusal there is a usage error (exit 2), a mock that does not start exit 1.
+  rig::SessionOverrides so;
+  so.plan_file = a.file;
+  so.db_path = a.db;
+  so.campaign = a.campaign;
+  so.speed = a.speed;
+  so.mock = a.mock;
+  so.mock_config = a.mock_config;
+  so.mock_truth = a.mock_truth;
+  so.table_tcp = a.table_tcp;
+  so.gyro_port = a.gyro_port;
+  so.monitor = a.monitor;
+  so.resume = a.resume;
+  std::unique_ptr<rig::Session> session;
   try {
-    st = std::make_unique<store::RunStore>(a.db, store::RunStore::Open::create);
-  } catch (const std::system_error& e) {
-    throw Failure(kExitUsage, store_message(e));
-  } catch (const std::runtime_error& e) {
-    throw Failure(kExitUsage, "cannot open run database '" + a.db + "': " + e.what());
+    session = rig::Session::open(std::move(p), so, ctx);
+  } catch (const rig::SessionError& e) {
+    throw Failure(e.kind() == rig::SessionError::Kind::input ? kExitUsage : kExitFailure,
+                  e.what());
   }
-  // Runs left `running` by a writer that died (SIGKILL, power cut) are marked first.
-  for (const auto& i : st->recover().interrupted)
-    std::fprintf(stderr, "note: run %lld was left running by a dead writer: marked interrupted\n",
-                 static_cast<long long>(i.run_id));
-  rig::RunnerOptions ro;
-  ro.speed = a.speed;
-  ro.software_version = fogrig::version();
-  ro.git_revision = fogrig::git_revision();
-  if (a.resume) {
-    require_run(*st, *a.resume);
-    try {
-      ro.first_step = rig::resume_step(*st, *a.resume, p);
-    } catch (const std::invalid_argument& e) {
-      throw Failure(kExitUsage, std::string("--resume: ") + e.what());
-    }
-    if (ro.first_step >= p.steps.size())
-      throw Failure(kExitUsage, "--resume: run " + std::to_string(*a.resume) +
-                                    " completed every step; nothing to resume");
-    ro.resume_of = *a.resume;
-    if (st->run(*a.resume).plan_text != p.text)
-      std::fprintf(stderr, "warning: %s differs from the plan run %lld recorded\n", a.file.c_str(),
-                   static_cast<long long>(*a.resume));
-  }
-
-  // The bench: fogrig-mock (stopped by its destructor whatever happens) or the plan's devices.
-  std::unique_ptr<MockBench> mock;
-  plan::EndpointOverrides ov;
-  if (a.mock) {
-    MockBench::Options mo;
-    mo.speed = a.speed;
-    mo.config = a.mock_config;
-    mo.truth = a.mock_truth;
-    mock = std::make_unique<MockBench>(mo);
-    ov.table_tcp = mock->table_tcp();
-    ov.gyro_port = mock->fog_pty();
-    std::printf("mock bench: fogrig-mock pid %d, table %s, gyro %s, speed x%g\n",
-                static_cast<int>(mock->pid()), mock->table_tcp().c_str(), mock->fog_pty().c_str(),
-                a.speed);
-  }
-  if (!a.table_tcp.empty()) ov.table_tcp = a.table_tcp;
-  if (!a.gyro_port.empty()) ov.gyro_port = a.gyro_port;
-  try {
-    plan::apply_overrides(p, ov);
-  } catch (const std::invalid_argument& e) {
-    throw Failure(kExitUsage, e.what());
-  }
-  bool bad_devices = false;
-  for (const auto& d : plan::check_devices(p)) {
-    std::fprintf(stderr, "%s\n", plan::format(d).c_str());
-    bad_devices = bad_devices || d.severity == plan::Severity::error;
-  }
-  if (bad_devices) throw Failure(kExitUsage, "the devices do not fit the plan: nothing was moved");
-
-  auto table =
-      ctx.make_turntable(io, rig::table_endpoint(p.devices.table), table_options(p.devices.table));
-  drivers::GyroEndpoint ge;
-  ge.port = p.devices.gyro.port;
-  ge.baud = p.devices.gyro.baud;
-  drivers::GyroOptions go;
-  go.link = p.devices.gyro.link;
-  go.configure = p.devices.gyro.configure;
-  go.stall_timeout = p.devices.gyro.stall_timeout;
-  // The frames must come at the plan's rate_hz (a delta-angle stream is scaled by it, dwells
-  // count samples at it): measured at connect, the run refused before anything moves when not.
-  go.rate_check = drivers::GyroOptions::RateCheck::refuse;
-  // Device time: rates measured are divided by it, the stall timeout is wall = timeout / speed
-  // (>= 50 ms), and a stall's lost frames are counted at rate x speed.
-  go.device_speed = a.speed;
-  auto gyro = ctx.make_gyroscope(io, ge, go);
+  const auto& sp = session->plan();
+  const auto& ro = session->runner_options();
 
   const bool tty = ::isatty(STDOUT_FILENO) == 1;
   rig::ProgressSink progress(stdout, tty && !a.quiet);
-  ro.sinks.push_back(&progress);
 
-  if (monitor) {
-    monitor->start();
-    std::printf("monitor: %s\n", monitor->url().c_str());
-    std::fflush(stdout);
-    ro.sinks.push_back(monitor.get());
-  }
-
-  const auto tl = plan::compute_timeline(p);
-  std::optional<rig::RunOutcome> outcome;
-  {
-    rig::Runner runner(io, p, *table, *gyro, *st, ro);
-    // The progress sink prints "run ID: plan ..." as soon as the run exists.
-    // Device time (the experiment's); wall time differs only with --speed.
+  const auto tl = plan::compute_timeline(sp);
+  // The progress sink prints "run ID: plan ..." as soon as the run exists; before, once the
+  // runner is made, what is about to run. Device time (the experiment's); wall time differs
+  // only with --speed.
+  const auto announce = [&] {
     const auto expected = tl.remaining(ro.first_step, Seconds{0.0});
     std::string steps;
     if (ro.first_step > 0)
       steps = " (steps " + std::to_string(ro.first_step + 1) + "-" +
-              std::to_string(p.steps.size()) + " of " + std::to_string(p.steps.size()) + ")";
+              std::to_string(sp.steps.size()) + " of " + std::to_string(sp.steps.size()) + ")";
     std::string wall;
     if (a.speed != 1.0)
       wall = ", ~" + plan::format_duration(expected / a.speed) + " wall time at x" +
@@ -214,17 +104,10 @@ void run_plan(RunArgs a, Context& ctx) {
     std::printf("database %s, plan %s, expected %s of device time%s%s\n", a.db.c_str(),
                 a.file.c_str(), plan::format_duration(expected).c_str(), steps.c_str(),
                 wall.c_str());
-    outcome = runner.run();
-    if (monitor) monitor->stop();
-  }
-  // Let the drivers' last handlers run, then drop them before the mock goes.
-  io.restart();
-  io.poll();
-  gyro.reset();
-  table.reset();
-  if (mock) mock->stop();
+  };
+  const auto outcome = session->run({&progress}, announce);
 
-  const auto& o = *outcome;
+  const auto& o = outcome;
   std::printf(
       "summary: run %lld %s%s%s\n  samples stored %llu, frames lost %llu, steps completed "
       "%llu/%zu, "
@@ -232,7 +115,7 @@ void run_plan(RunArgs a, Context& ctx) {
       static_cast<long long>(o.run_id), store::to_string(o.status), o.reason.empty() ? "" : ": ",
       o.reason.c_str(), static_cast<unsigned long long>(o.samples_stored),
       static_cast<unsigned long long>(o.frames_lost),
-      static_cast<unsigned long long>(o.steps_completed), p.steps.size() - ro.first_step, o.wall_s,
+      static_cast<unsigned long long>(o.steps_completed), sp.steps.size() - ro.first_step, o.wall_s,
       o.table_stopped_verified ? "verified"
       : o.table_connected      ? "NOT verified (see the events)"
                                : "not needed (never connected)");

@@ -8,8 +8,8 @@
 #include <system_error>
 #include <vector>
 
-#include "../cli/store_options.hpp"
 #include "fogrig/drivers/input_checks.hpp"
+#include "fogrig/rig/run_views.hpp"
 
 #if __has_include("fogrig/rig/run_analysis.hpp")
 #include "fogrig/rig/run_analysis.hpp"
@@ -254,12 +254,12 @@ Response Api::route(std::string_view path, std::string_view query) {
 
 ojson Api::runs_json() {
   ojson a = ojson::array();
-  for (const auto& r : db().list_runs()) a.push_back(ojson(cli::run_json(r, false)));
+  for (const auto& r : db().list_runs()) a.push_back(ojson(analysis::run_json(r, false)));
   return ojson{{"runs", a}};
 }
 
 ojson Api::run_json(store::RunId run) {
-  return ojson(cli::run_detail_json(db(), run));  // what `fogrig show RUN --json` prints
+  return ojson(analysis::run_detail_json(db(), run));  // what `fogrig show RUN --json` prints
 }
 
 ojson Api::samples_json(store::RunId run, std::optional<double> from_s, std::optional<double> to_s,
@@ -292,7 +292,7 @@ ojson Api::samples_json(store::RunId run, std::optional<double> from_s, std::opt
         me = ojson::array();
   std::vector<std::int64_t> buckets;
   if (n > 0) {
-    const cli::DeviceClock clock(s, run);
+    const analysis::DeviceClock clock(s, run);
     const auto e = s.sample_envelope(run, {first, last}, w);
     buckets = e.bucket;
     for (std::size_t k = 0; k < e.size(); ++k) {

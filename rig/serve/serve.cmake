@@ -58,8 +58,6 @@ target_sources(fogrig_rig PRIVATE
   serve/api_pool.cpp
   serve/monitor.cpp
   serve/report.cpp
-  cli/cmd_serve.cpp
-  cli/cmd_report.cpp
   ${CMAKE_CURRENT_BINARY_DIR}/serve_assets.cpp)
 set_source_files_properties(${CMAKE_CURRENT_BINARY_DIR}/serve_assets.cpp PROPERTIES
   INCLUDE_DIRECTORIES ${CMAKE_CURRENT_LIST_DIR})

@@ -1,15 +1,15 @@
 #pragma once
-/// `fogrig run --mock`: starts fogrig-mock (found next to the fogrig executable) with its table on
-/// 127.0.0.1 (a free port) and its FOG on a pty in a private temporary directory, reads its READY
-/// line, and stops it (SIGTERM, then SIGKILL) when destroyed, whatever happened. The child gets
-/// PR_SET_PDEATHSIG, so it also ends when fogrig itself is killed.
+/// `fogrig run --mock` (session.hpp): starts fogrig-mock (found next to the fogrig executable)
+/// with its table on 127.0.0.1 (a free port) and its FOG on a pty in a private temporary
+/// directory, reads its READY line, and stops it (SIGTERM, then SIGKILL) when destroyed, whatever
+/// happened. The child gets PR_SET_PDEATHSIG, so it also ends when fogrig itself is killed.
 #include <sys/types.h>
 
 #include <chrono>
 #include <memory>
 #include <string>
 
-namespace fogrig::cli {
+namespace fogrig::rig {
 
 class MockBench {
  public:
@@ -21,7 +21,7 @@ class MockBench {
     std::string log_level = "warn";
     std::chrono::milliseconds ready_timeout{20000};
   };
-  /// Starts the mock and waits for READY; throws Failure (exit 1) naming what went wrong.
+  /// Starts the mock and waits for READY; throws SessionError (bench) naming what went wrong.
   explicit MockBench(const Options& o);
   ~MockBench();
   MockBench(const MockBench&) = delete;
@@ -43,4 +43,4 @@ class MockBench {
 /// The directory of the running executable (/proc/self/exe).
 std::string executable_dir();
 
-}  // namespace fogrig::cli
+}  // namespace fogrig::rig

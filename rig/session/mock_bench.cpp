@@ -14,9 +14,9 @@
 #include <sstream>
 #include <vector>
 
-#include "cli.hpp"
+#include "fogrig/rig/session.hpp"
 
-namespace fogrig::cli {
+namespace fogrig::rig {
 
 std::string executable_dir() {
   std::error_code ec;
@@ -27,11 +27,13 @@ std::string executable_dir() {
 MockBench::MockBench(const Options& o) {
   const std::string exe = o.executable.empty() ? executable_dir() + "/fogrig-mock" : o.executable;
   if (::access(exe.c_str(), X_OK) != 0)
-    throw Failure(kExitFailure, "--mock: cannot run " + exe + ": " + std::strerror(errno));
+    throw SessionError(SessionError::Kind::bench,
+                       "--mock: cannot run " + exe + ": " + std::strerror(errno));
   char tmpl[] = "/tmp/fogrig-mock-XXXXXX";
   if (::mkdtemp(tmpl) == nullptr)
-    throw Failure(kExitFailure, std::string("--mock: cannot create a temporary directory: ") +
-                                    std::strerror(errno));
+    throw SessionError(
+        SessionError::Kind::bench,
+        std::string("--mock: cannot create a temporary directory: ") + std::strerror(errno));
   dir_ = tmpl;
   fog_ = dir_ + "/fog";
   char speed[32];
@@ -43,13 +45,15 @@ MockBench::MockBench(const Options& o) {
 
   int out[2];
   if (::pipe2(out, O_CLOEXEC) != 0)
-    throw Failure(kExitFailure, std::string("--mock: pipe: ") + std::strerror(errno));
+    throw SessionError(SessionError::Kind::bench,
+                       std::string("--mock: pipe: ") + std::strerror(errno));
   const pid_t parent = ::getpid();
   pid_ = ::fork();
   if (pid_ < 0) {
     ::close(out[0]);
     ::close(out[1]);
-    throw Failure(kExitFailure, std::string("--mock: fork: ") + std::strerror(errno));
+    throw SessionError(SessionError::Kind::bench,
+                       std::string("--mock: fork: ") + std::strerror(errno));
   }
   if (pid_ == 0) {
     // The mock must not outlive fogrig, even a SIGKILLed one.
@@ -98,8 +102,9 @@ MockBench::MockBench(const Options& o) {
       if (f.rfind("tcp=", 0) == 0) tcp_ = f.substr(4);
   if (word != "READY" || tcp_.empty()) {
     stop();
-    throw Failure(kExitFailure, "--mock: " + exe + " did not report READY (exit status " +
-                                    std::to_string(status_) + ")");
+    throw SessionError(
+        SessionError::Kind::bench,
+        "--mock: " + exe + " did not report READY (exit status " + std::to_string(status_) + ")");
   }
 }
 
@@ -137,4 +142,4 @@ MockBench::~MockBench() {
   stop();
 }
 
-}  // namespace fogrig::cli
+}  // namespace fogrig::rig
