@@ -1,4 +1,6 @@
-# serve/: the web monitor (HTTP + WebSocket on Beast, the JSON API, reports) and its page.
+# serve/: the web monitor (HTTP + WebSocket on Beast, the JSON API, reports) and its page:
+# monitor.cpp (the Monitor and its LiveSink side), live_data (buckets, the hand-off, live JSON),
+# server.cpp (acceptor, Host check, broadcast), http_session.cpp, ws_session.cpp, api*.cpp.
 # Included from rig/CMakeLists.txt (not add_subdirectory) so the generated assets.cpp is built
 # by the fogrig_rig target of that directory.
 #
@@ -56,6 +58,10 @@ add_custom_command(OUTPUT ${CMAKE_CURRENT_BINARY_DIR}/serve_assets.cpp
 target_sources(fogrig_rig PRIVATE
   serve/api.cpp
   serve/api_pool.cpp
+  serve/live_data.cpp
+  serve/server.cpp
+  serve/http_session.cpp
+  serve/ws_session.cpp
   serve/monitor.cpp
   serve/report.cpp
   ${CMAKE_CURRENT_BINARY_DIR}/serve_assets.cpp)
