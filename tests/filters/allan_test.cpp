@@ -2,6 +2,7 @@
 
 #include <gtest/gtest.h>
 
+#include <algorithm>
 #include <cmath>
 #include <cstdint>
 #include <fstream>
@@ -411,4 +412,52 @@ TEST(TauSets, OctaveDecadeLogAndLists) {
   } catch (const std::invalid_argument& e) {
     EXPECT_NE(std::string(e.what()).find("tau 60 s"), std::string::npos) << e.what();
   }
+}
+
+// Issue 16 §2: a record in stretches (cut at gaps). One stretch is allan_deviation() exactly;
+// two stretches pool their sums (AVAR = sum AVAR_i terms_i / sum terms_i, edf added), and an
+// offset between them (the rate change over a gap) does not enter, where joining them would
+// put a step into every cluster that straddles the join.
+TEST(AllanPooled, StretchesPoolTheirSumsAndNoDifferenceSpansAGap) {
+  std::mt19937_64 rng(5);
+  std::normal_distribution<double> noise(0.0, 0.01);
+  std::vector<double> a(4000), b(3000);
+  for (auto& v : a) v = noise(rng);
+  for (auto& v : b) v = 5.0 + noise(rng);  // 5 deg/s more after the gap
+  const auto ms = an::octave_cluster_sizes(a.size());
+  const std::span<const double> one[] = {a};
+  const auto single = an::allan_deviation_pooled(one, 100.0, ms);
+  const auto direct = an::allan_deviation(a, 100.0, ms);
+  ASSERT_EQ(single.size(), direct.size());
+  for (std::size_t i = 0; i < single.size(); ++i) EXPECT_EQ(single[i].adev, direct[i].adev);
+
+  const std::span<const double> two[] = {a, b};
+  const auto pooled = an::allan_deviation_pooled(two, 100.0, ms);
+  const auto pa = an::allan_deviation(a, 100.0, ms), pb = an::allan_deviation(b, 100.0, ms);
+  ASSERT_EQ(pooled.size(), pa.size());  // m up to (4000-1)/2: the longer stretch's
+  for (std::size_t i = 0; i < pooled.size(); ++i) {
+    const auto it = std::find_if(pb.begin(), pb.end(),
+                                 [&](const an::AllanPoint& q) { return q.m == pooled[i].m; });
+    double num = pa[i].adev * pa[i].adev * static_cast<double>(pa[i].terms);
+    std::size_t terms = pa[i].terms;
+    double edf = pa[i].edf;
+    if (it != pb.end()) {
+      num += it->adev * it->adev * static_cast<double>(it->terms);
+      terms += it->terms;
+      edf += it->edf;
+    }
+    EXPECT_NEAR(pooled[i].adev, std::sqrt(num / static_cast<double>(terms)), 1e-15);
+    EXPECT_EQ(pooled[i].terms, terms);
+    EXPECT_DOUBLE_EQ(pooled[i].edf, edf);
+    EXPECT_LE(pooled[i].adev_lo, pooled[i].adev);
+    EXPECT_GE(pooled[i].adev_hi, pooled[i].adev);
+    // White noise: sigma / sqrt(m), whatever the offset.
+    const double white = 0.01 / std::sqrt(static_cast<double>(pooled[i].m));
+    EXPECT_NEAR(pooled[i].adev / white, 1.0, 0.5) << "m " << pooled[i].m;
+  }
+  // Joined, the 5 deg/s step dominates every tau.
+  std::vector<double> joined = a;
+  joined.insert(joined.end(), b.begin(), b.end());
+  const auto j = an::allan_deviation(joined, 100.0, ms);
+  EXPECT_GT(j[4].adev, 10.0 * pooled[4].adev);
 }

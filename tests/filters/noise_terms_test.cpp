@@ -180,3 +180,71 @@ TEST(NoiseTerms, TooShortCurveGivesNothing) {
   const auto s = an::noise_terms_slope(one);
   EXPECT_FALSE(s.n_deg_rt_h || s.b_deg_h || s.q_urad || s.k_deg_h15 || s.r_deg_h2);
 }
+
+// Issue 16 §2: the identification rule (kSupportMinEdf). An exact N + K curve (N 0.05
+// deg/sqrt(h), K 100 deg/h^1.5: K's share is the larger from tau = sqrt(3) N / K = 3.1 s on,
+// the last two octave points, 4.1 and 8.2 s). With those two points' edf 3 (below 10) the record
+// cannot support K: the fit finds it (significant from the better points) but it is not
+// reported (unsupported); measured to 30 edf there, K is identified. Before the rule K was
+// reported from the two 3-edf points.
+TEST(NoiseTerms, ATermSeenOnlyAtUnsupportedTausIsNotIdentified) {
+  const double n_dps = 0.05 / 60.0, k_dps = 100.0 / 216000.0;
+  const auto curve = [&](double last_edf) {
+    std::vector<an::AllanPoint> pts;
+    for (std::size_t m = 1; m <= 8192; m *= 2) {
+      an::AllanPoint p;
+      p.m = m;
+      p.tau_s = static_cast<double>(m) / 1000.0;
+      p.adev = std::sqrt(n_dps * n_dps / p.tau_s + k_dps * k_dps * p.tau_s / 3.0);
+      p.terms = 300001 - 2 * m;  // a 300 s record at 1000 Hz
+      p.edf = m >= 4096 ? last_edf : 300000.0 / static_cast<double>(m);
+      pts.push_back(p);
+    }
+    return pts;
+  };
+  const auto short_record = an::noise_terms_fit(curve(3.0));
+  ASSERT_TRUE(short_record.n_deg_rt_h);
+  EXPECT_FALSE(short_record.k_deg_h15);
+  EXPECT_EQ(short_record.status[3], an::TermStatus::unsupported);
+  EXPECT_EQ(short_record.status[1], an::TermStatus::identified);
+  EXPECT_EQ(short_record.status[2], an::TermStatus::absent);
+  const auto long_record = an::noise_terms_fit(curve(30.0));
+  ASSERT_TRUE(long_record.k_deg_h15);
+  EXPECT_NEAR(*long_record.k_deg_h15, 100.0, 1.0);
+  EXPECT_EQ(long_record.status[3], an::TermStatus::identified);
+  ASSERT_TRUE(long_record.k_deg_h15_sigma);
+  EXPECT_GT(*long_record.k_deg_h15_sigma, 0.0);
+  const auto range = an::supported_tau_range(curve(3.0));
+  ASSERT_TRUE(range);
+  EXPECT_DOUBLE_EQ(range->min_s, 0.001);
+  EXPECT_DOUBLE_EQ(range->max_s, 2.048);
+}
+
+// The stated uncertainty of N is what the estimates scatter by: over 60 white-noise records
+// (30 s at 100 Hz) the z-scores (N - truth) / sigma have a standard deviation near 1 for both
+// methods. Before the sandwich covariance the fit's was 1.41 (it treated the curve's points,
+// computed from the same samples, as independent).
+TEST(NoiseTerms, StatedSigmaOfNMatchesTheScatter) {
+  an::GyroNoiseModel g;
+  g.n_deg_rt_h = 0.05;
+  const std::size_t n = 3000;
+  for (const bool fit : {true, false}) {
+    double s = 0.0, ss = 0.0;
+    int count = 0;
+    for (unsigned seed = 1; seed <= 60; ++seed) {
+      const auto y = an::generate_gyro_noise(g, n, 100.0, seed);
+      const auto pts = an::overlapping_adev(y, 100.0, an::octave_cluster_sizes(n));
+      const auto t = fit ? an::noise_terms_fit(pts) : an::noise_terms_slope(pts);
+      ASSERT_TRUE(t.n_deg_rt_h && t.n_deg_rt_h_sigma) << seed;
+      const double z = (*t.n_deg_rt_h - g.n_deg_rt_h) / *t.n_deg_rt_h_sigma;
+      s += z;
+      ss += z * z;
+      ++count;
+    }
+    const double mean = s / count, sd = std::sqrt(ss / count - mean * mean);
+    // sd of 60 z-scores of a unit normal: 1 +- 0.09; 0.7 .. 1.25 is about 3 of those.
+    EXPECT_GT(sd, 0.7) << (fit ? "fit" : "slope") << ": sigma inflated";
+    EXPECT_LT(sd, 1.25) << (fit ? "fit" : "slope") << ": sigma understated";
+    EXPECT_LT(std::abs(mean), 0.4) << (fit ? "fit" : "slope");
+  }
+}

@@ -565,6 +565,63 @@ std::vector<AllanPoint> allan_deviation(std::span<const double> rate, double fs_
   return out;
 }
 
+std::vector<AllanPoint> allan_deviation_pooled(std::span<const std::span<const double>> stretches,
+                                               double fs_hz,
+                                               std::span<const std::size_t> cluster_sizes,
+                                               const AllanOptions& options) {
+  if (!(options.confidence > 0.0 && options.confidence < 1.0))
+    throw std::invalid_argument("confidence must be in (0, 1)");
+  if (stretches.size() == 1) return allan_deviation(stretches[0], fs_hz, cluster_sizes, options);
+  std::vector<std::vector<AllanPoint>> per;
+  per.reserve(stretches.size());
+  for (const auto& s : stretches) per.push_back(allan_deviation(s, fs_hz, cluster_sizes, options));
+  std::vector<AllanPoint> out;
+  for (const std::size_t m : cluster_sizes) {
+    // Sums of squared differences recovered from each stretch's point (adev^2 = sum / (2 norm
+    // tau^2 terms)): the common factor 2 norm tau^2 cancels in the pooled ratio. Relative to
+    // the largest deviation, so that squaring cannot overflow.
+    std::vector<const AllanPoint*> at;
+    for (const auto& pts : per) {
+      const auto it = std::find_if(pts.begin(), pts.end(),
+                                   [m](const AllanPoint& q) { return q.m == m; });
+      if (it != pts.end()) at.push_back(&*it);
+    }
+    if (at.empty()) continue;
+    if (std::any_of(out.begin(), out.end(), [m](const AllanPoint& q) { return q.m == m; }))
+      continue;  // a cluster size listed twice
+    double largest = 0.0, weighted = 0.0, edf = 0.0;
+    std::size_t terms = 0;
+    const AllanPoint* most = at.front();
+    for (const auto* q : at) {
+      largest = std::max(largest, q->adev);
+      if (q->terms > most->terms) most = q;
+    }
+    for (const auto* q : at) {
+      const double r = largest > 0.0 ? q->adev / largest : 0.0;
+      weighted += r * r * static_cast<double>(q->terms);
+      terms += q->terms;
+      edf += q->edf;
+    }
+    AllanPoint p = *most;
+    p.terms = terms;
+    p.edf = edf;
+    p.adev = largest * std::sqrt(weighted / static_cast<double>(terms));
+    const auto ci = chi2_interval(p.adev, p.edf, options.confidence);
+    p.adev_lo = ci.lo;
+    p.adev_hi = ci.hi;
+    if (!std::isfinite(p.adev) || !std::isfinite(p.adev_hi)) {
+      char what[96];
+      std::snprintf(what, sizeof what, "%.6g", p.tau_s);
+      throw std::invalid_argument(
+          std::string("the Allan deviation at tau ") + what +
+          " s (or its upper confidence bound) is beyond the range of a double (1.8e308): the "
+          "samples are too large; rescale them");
+    }
+    out.push_back(p);
+  }
+  return out;
+}
+
 std::vector<AllanPoint> overlapping_adev(std::span<const double> rate, double fs_hz,
                                          std::span<const std::size_t> cluster_sizes) {
   return allan_deviation(rate, fs_hz, cluster_sizes, {});

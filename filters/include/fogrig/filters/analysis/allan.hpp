@@ -85,6 +85,22 @@ struct AllanOptions {
                                                       std::span<const std::size_t> cluster_sizes,
                                                       const AllanOptions& options = {});
 
+/// Allan deviation of a record in stretches: contiguous pieces of one signal separated by gaps
+/// (frames lost, missing values), whose samples are not evenly spaced across the gap. Nothing is
+/// interpolated and no difference spans two stretches: per cluster size m, each stretch long
+/// enough for it gives its own sum of squared differences (allan_deviation() on the stretch, its
+/// own mean removed), and the variance is the sum of those sums over the total number of terms
+/// (AVAR = sum_i AVAR_i terms_i / sum_i terms_i): the same estimator as one stretch, only without
+/// the terms that would straddle a gap. Concatenating the stretches instead would put a
+/// false step (the rate change over the gap) into every cluster that straddles it.
+/// Per point: `terms` the total; `edf` the sum of the stretches' edfs (disjoint stretches give
+/// independent estimates; chi-squared degrees of freedom add); `noise` (and noise_from_acf)
+/// those of the stretch with the most terms at that m. Cluster sizes no stretch supports are
+/// skipped. One stretch: exactly allan_deviation(). Throws as allan_deviation().
+[[nodiscard]] std::vector<AllanPoint> allan_deviation_pooled(
+    std::span<const std::span<const double>> stretches, double fs_hz,
+    std::span<const std::size_t> cluster_sizes, const AllanOptions& options = {});
+
 /// Overlapping Allan deviation at the given cluster sizes (allan_deviation() with the default
 /// options). Cluster sizes outside [1, (n-1)/2] are skipped.
 [[nodiscard]] std::vector<AllanPoint> overlapping_adev(std::span<const double> rate, double fs_hz,

@@ -8,7 +8,9 @@
 ///
 /// Pure functions of the curve, any thread. Points must be sorted by tau (allan_deviation()
 /// returns them so); points with adev <= 0 or edf <= 0 are ignored.
+#include <array>
 #include <cstddef>
+#include <cstdint>
 #include <optional>
 #include <span>
 
@@ -22,18 +24,53 @@ enum class RateUnit {
   deg_per_h,  ///< deg/h (some gyro logs)
 };
 
-/// The five IEEE Std 952 coefficients; empty where the term's region is absent.
+/// Why a term is or is not reported (the identification rule, see kSupportMinEdf).
+enum class TermStatus : std::uint8_t {
+  identified,   ///< reported: its region lies in the tau range the record supports
+  absent,       ///< no sign of it there (not significant, or never the largest contribution)
+  unsupported,  ///< fitted, but the largest contribution only at taus the record cannot
+                ///< support (points with edf < kSupportMinEdf): not identified
+};
+/// "identified", "absent", "unsupported".
+[[nodiscard]] const char* to_string(TermStatus s) noexcept;
+
+/// The five IEEE Std 952 coefficients; empty where the term is not identified.
 struct NoiseTerms {
   std::optional<double> q_urad;      ///< quantization noise Q [urad]
   std::optional<double> n_deg_rt_h;  ///< angle random walk N [deg/sqrt(h)]
   std::optional<double> b_deg_h;     ///< bias instability B [deg/h]
   std::optional<double> k_deg_h15;   ///< rate random walk K [deg/h^1.5]
   std::optional<double> r_deg_h2;    ///< rate ramp R [deg/h^2]
+  /// 1-sigma standard errors of the reported terms, same units (empty where the term is).
+  /// Fit: the coefficient's standard error from the weighted least squares (scaled up by
+  /// sqrt(chi2/dof) when the model fits the curve worse than its error bars say), through
+  /// term = const * sqrt(c_k); slope-line: the deviation of the point read, 1/sqrt(2 edf)
+  /// relative.
+  std::optional<double> q_urad_sigma, n_deg_rt_h_sigma, b_deg_h_sigma, k_deg_h15_sigma,
+      r_deg_h2_sigma;
+  /// Per term, in the order Q, N, B, K, R.
+  std::array<TermStatus, 5> status{TermStatus::absent, TermStatus::absent, TermStatus::absent,
+                                   TermStatus::absent, TermStatus::absent};
 };
 
-/// Points the slope-line method uses: edf at least this (the 1-sigma error of such a point's
-/// deviation is <= 22 %; beyond, local slopes are mostly scatter).
-inline constexpr double kSlopeMethodMinEdf = 10.0;
+/// The identification rule, both methods: a curve point *supports* a term when its edf is at
+/// least this (the 1-sigma error of its deviation is <= 22 %; beyond, local slopes are mostly
+/// scatter, and a short record's last points say little about the terms that rise with tau).
+/// A term is identified only from supported points: the slope-line method reads no other
+/// point; the fit uses every point (weighted by its edf) but reports a term only where it is the
+/// largest contribution at a supported point (TermStatus::unsupported otherwise).
+inline constexpr double kSupportMinEdf = 10.0;
+
+/// Points the slope-line method uses: the supported ones.
+inline constexpr double kSlopeMethodMinEdf = kSupportMinEdf;
+
+/// The tau range of the supported points (edf >= kSupportMinEdf, adev > 0) [s]; empty when
+/// there is none.
+struct TauRange {
+  double min_s = 0.0;
+  double max_s = 0.0;
+};
+[[nodiscard]] std::optional<TauRange> supported_tau_range(std::span<const AllanPoint> curve);
 /// A term's region: the points whose local slope is within this of the term's slope.
 inline constexpr double kSlopeTolerance = 0.25;
 
@@ -64,8 +101,9 @@ inline constexpr double kFitMinSignificance = 3.0;
 /// the number of independent clusters N/m of an overlapping curve, (terms + 2m)/m. Terms fitted at
 /// less than kFitMinSignificance standard errors are dropped one at a time (least significant
 /// first) and the rest refitted. A term is reported when its fitted contribution is the largest of
-/// the five at one of the curve's taus at least (its region is present); otherwise empty. Needs 2
-/// usable points, else all empty.
+/// the five at one supported point at least (edf >= kSupportMinEdf: its region is present where
+/// the record can tell); the largest only at unsupported points: TermStatus::unsupported, empty.
+/// Needs 2 usable points, else all empty.
 [[nodiscard]] NoiseTerms noise_terms_fit(std::span<const AllanPoint> curve,
                                          RateUnit unit = RateUnit::deg_per_s);
 
