@@ -37,6 +37,7 @@ struct AllanCmdOptions {
   std::string db;
   std::string filter;
   std::optional<std::int64_t> segment;
+  bool whole_run = false;
 };
 
 std::string fmt(const std::optional<double>& v) {
@@ -46,23 +47,48 @@ std::string fmt(const std::optional<double>& v) {
   return b;
 }
 
+// "0.1798 +- 0.0021", "-", or "- (unsupported)" for a term of `terms` (JSON, null when absent).
+std::string term_cell(const nlohmann::ordered_json& terms, const nlohmann::ordered_json* sigma,
+                      const char* key) {
+  const auto& v = terms[key];
+  if (v.is_null()) return "-";
+  char b[64];
+  if (sigma && (*sigma)[key].is_number())
+    std::snprintf(b, sizeof b, "%.4g +- %.2g", v.get<double>(), (*sigma)[key].get<double>());
+  else
+    std::snprintf(b, sizeof b, "%.4g", v.get<double>());
+  return b;
+}
+
+std::string segment_name(const nlohmann::ordered_json& s, bool with_run) {
+  std::string out = with_run && s.contains("run_id")
+                        ? "run " + std::to_string(s["run_id"].get<long long>()) + " "
+                        : std::string();
+  return out + "segment " + std::to_string(s["segment_index"].get<long long>());
+}
+
 // INPUT named a stored run: rig::analysis::allan_json, printed as JSON or as the file mode's
-// table.
+// table, with the segments and stretches used and, by default, every rest dwell.
 void run_allan_stored(const AllanCmdOptions& o, rig::store::RunId run, const CLI::App& sub) {
   for (const char* file_only : {"--fs", "--kind", "--noise", "--unit"})
     if (sub.count(file_only) > 0)
       throw Failure(kExitUsage, std::string(file_only) +
                                     " applies to files; a stored run is deg/s at its gyro rate, "
                                     "overlapping ADEV");
+  if (o.segment && o.whole_run)
+    throw Failure(kExitUsage, "--segment and --whole-run exclude each other: give one of them");
   auto store = open_store(o.db);
   rig::analysis::AllanRunOptions ao;
   ao.filter = o.filter;
   ao.segment = o.segment;
+  ao.whole_run = o.whole_run;
   ao.taus = o.taus;
   ao.confidence = o.confidence;
   ao.method = o.method;
   nlohmann::ordered_json j;
   with_analysis_errors([&] { j = rig::analysis::allan_json(*store, run, ao); });
+  for (const auto& w : j["warnings"])
+    std::fprintf(stderr, "warning: %s\n", w.get<std::string>().c_str());
   if (!o.csv.empty()) {
     std::unique_ptr<std::FILE, int (*)(std::FILE*)> f(std::fopen(o.csv.c_str(), "wb"),
                                                       &std::fclose);
@@ -80,10 +106,33 @@ void run_allan_stored(const AllanCmdOptions& o, rig::store::RunId run, const CLI
     std::printf("%s\n", j.dump().c_str());
     return;
   }
-  std::printf("run %lld %s%s: n=%zu fs=%g Hz, overlapping Allan deviation, %.1f %% intervals\n",
-              static_cast<long long>(run), j["signal"].get<std::string>().c_str(),
-              o.segment ? (" segment " + std::to_string(*o.segment)).c_str() : "",
-              j["n"].get<std::size_t>(), j["fs"].get<double>(), 100.0 * o.confidence);
+  const std::string source = j["source"].get<std::string>();
+  const bool logical = j.contains("logical_run") && j["logical_run"]["runs"].size() > 1;
+  std::string what;
+  if (source == "rests") {
+    what = "the rest dwells (static data); the result: " + segment_name(j["segment"], logical) +
+           ", the longest";
+  } else if (source == "segment") {
+    what = segment_name(j["segment"], false) + "'s dwell (" +
+           j["segment"]["kind"].get<std::string>() + ")";
+  } else {
+    what = "the whole run (rate steps included)";
+  }
+  std::printf("run %lld %s: %s\n", static_cast<long long>(run),
+              j["signal"].get<std::string>().c_str(), what.c_str());
+  std::printf("  n=%zu fs=%g Hz, overlapping Allan deviation, %.1f %% intervals; samples %lld..%lld "
+              "in %zu stretch(es)",
+              j["n"].get<std::size_t>(), j["fs"].get<double>(), 100.0 * o.confidence,
+              j["first_sample_index"].get<long long>(), j["last_sample_index"].get<long long>(),
+              j["stretch_count"].get<std::size_t>());
+  const auto& cuts = j["cuts"];
+  if (j["stretch_count"].get<std::size_t>() > 1 || cuts["samples_left_out"].get<long long>() > 0)
+    std::printf(" (cut at %lld gap(s), %lld device-time jump(s), %lld missing value(s), %lld "
+                "missing row(s); %lld sample(s) left out; Allan sums pooled per stretch)",
+                cuts["gaps"].get<long long>(), cuts["device_time_jumps"].get<long long>(),
+                cuts["missing_values"].get<long long>(), cuts["missing_rows"].get<long long>(),
+                cuts["samples_left_out"].get<long long>());
+  std::printf("\n");
   std::printf("%14s %14s %14s %14s %10s %5s\n", "tau [s]", "adev", "adev_lo", "adev_hi", "edf",
               "noise");
   for (std::size_t i = 0; i < j["tau"].size(); ++i)
@@ -91,16 +140,48 @@ void run_allan_stored(const AllanCmdOptions& o, rig::store::RunId run, const CLI
                 j["adev"][i].get<double>(), j["adev_lo"][i].get<double>(),
                 j["adev_hi"][i].get<double>(), j["edf"][i].get<double>(),
                 j["noise"][i].get<std::string>().c_str());
-  std::printf("\nIEEE Std 952 noise terms (deg/s)             slope-line        fit\n");
+  const auto& range = j["supported_tau_s"];
+  std::printf("\nIEEE Std 952 noise terms (deg/s), +- 1 sigma    slope-line          fit");
+  if (range.is_object())
+    std::printf("   (supported tau %.3g .. %.3g s: edf >= 10)", range["min"].get<double>(),
+                range["max"].get<double>());
+  std::printf("\n");
+  const bool slope_chosen = o.method == "slope";
   const auto row = [&](const char* name, const char* key) {
-    std::printf("  %-38s %-16s %s\n", name, cell(j["terms_slope"][key]).c_str(),
-                cell(j["terms_fit"][key]).c_str());
+    std::string fit = term_cell(j["terms_fit"], slope_chosen ? nullptr : &j["terms_sigma"], key);
+    std::string slope = term_cell(j["terms_slope"], slope_chosen ? &j["terms_sigma"] : nullptr, key);
+    const std::string status = j["terms_status"][key].get<std::string>();
+    const std::string note = status == "identified" ? ""
+                             : status == "unsupported"
+                                 ? "  not identified: only beyond the supported tau range"
+                             : status == "rate_steps" ? "  not identified: rate steps"
+                                                      : "";
+    std::printf("  %-38s %-19s %s%s\n", name, slope.c_str(), fit.c_str(), note.c_str());
   };
   row("Q  quantization [urad]", "Q_urad");
   row("N  angle random walk [deg/sqrt(h)]", "N_deg_rt_h");
   row("B  bias instability [deg/h]", "B_deg_h");
   row("K  rate random walk [deg/h^1.5]", "K_deg_h15");
   row("R  rate ramp [deg/h^2]", "R_deg_h2");
+  if (source == "rests") {
+    std::printf("\nEvery rest dwell (%s terms, +- 1 sigma):\n", o.method.c_str());
+    std::printf("  %-22s %8s %8s %9s  %-20s %-18s %-18s %s\n", "segment", "dwell s", "n",
+                "stretches", "N [deg/sqrt(h)]", "B [deg/h]", "K [deg/h^1.5]", "R [deg/h^2]");
+    for (const auto& r : j["rests"]) {
+      const std::string name = segment_name(r, logical) + (r["longest"].get<bool>() ? " *" : "");
+      std::printf("  %-22s %8.1f %8zu %9zu  %-20s %-18s %-18s %s\n", name.c_str(),
+                  r["dwell_s"].get<double>(), r["n"].get<std::size_t>(),
+                  r["stretch_count"].get<std::size_t>(),
+                  term_cell(r["terms"], &r["terms_sigma"], "N_deg_rt_h").c_str(),
+                  term_cell(r["terms"], &r["terms_sigma"], "B_deg_h").c_str(),
+                  term_cell(r["terms"], &r["terms_sigma"], "K_deg_h15").c_str(),
+                  term_cell(r["terms"], &r["terms_sigma"], "R_deg_h2").c_str());
+    }
+    std::printf("  * the result above (the longest); '-': not identified in that dwell\n");
+    for (const auto& s : j["skipped_segments"])
+      std::printf("  %s skipped: %s\n", segment_name(s, logical).c_str(),
+                  s["reason"].get<std::string>().c_str());
+  }
 }
 
 void run_allan(const AllanCmdOptions& o) {
@@ -235,7 +316,11 @@ void add_allan_command(CLI::App& app, Context&) {
   sub->add_option("--filter", o->filter,
                   "Stored run: a filter label's values instead of the raw rate");
   sub->add_option("--segment", o->segment,
-                  "Stored run: only this segment's dwell (segment_index, see `fogrig show`)");
+                  "Stored run: only this segment's dwell (segment_index, see `fogrig show`); "
+                  "default: the rest dwells (static data), each, the longest as the result");
+  sub->add_flag("--whole-run", o->whole_run,
+                "Stored run: every sample of the run, rate steps included (warned: no noise term "
+                "is identified from a run whose table moved)");
   sub->add_option("--fs", o->fs_hz, "Sample rate [Hz] (needed for .npy and CSV without t)")
       ->check(positive_number());
   sub->add_option(
@@ -267,13 +352,18 @@ void add_allan_command(CLI::App& app, Context&) {
       "plus \"m\", \"edf\", \"noise\", \"noise_identified\", \"kind\", \"confidence\", \"method\", "
       "\"terms_slope\", "
       "\"terms_fit\"}.\n"
+      "A stored run (docs/analysis.md, \"allan_json\"): the same keys for the result (the "
+      "longest rest dwell by default), plus \"source\", \"segments_used\", \"stretches\", "
+      "\"terms_sigma\", \"terms_status\", \"supported_tau_s\", \"warnings\" and every rest "
+      "under \"rests\".\n"
       "Exit status: 0 ok, 2 bad arguments or unreadable/malformed input (the message names the "
-      "file and line).");
+      "file and line); a stored run: 1 when its data cannot give the result (no rest dwell: "
+      "give --segment N or --whole-run).");
   sub->callback([o, sub] {
     if (const auto run = run_ref_unless_file(o->input)) return run_allan_stored(*o, *run, *sub);
-    if (!o->filter.empty() || o->segment)
-      throw Failure(kExitUsage,
-                    "--filter and --segment apply to stored runs; '" + o->input + "' is a file");
+    if (!o->filter.empty() || o->segment || o->whole_run)
+      throw Failure(kExitUsage, "--filter, --segment and --whole-run apply to stored runs; '" +
+                                    o->input + "' is a file");
     run_allan(*o);
   });
 }

@@ -240,7 +240,50 @@ Response Api::route(std::string_view path, std::string_view query) {
         parse_query(query, {});
         return samples_csv(*id);
       }
-      if (what == "allan" || what == "segments" || what == "calibration") {
+      if (what == "allan") {
+#ifdef FOGRIG_HAVE_RUN_ANALYSIS
+        // segment=N (a segment's dwell), whole_run=1 (every sample, rate steps included),
+        // filter=LABEL; default: the rest dwells (docs/monitor.md).
+        const auto q = parse_query(query, {"segment", "whole_run", "filter"});
+        analysis::AllanRunOptions o;
+        if (q.count("segment")) {
+          const auto& v = q.at("segment");
+          std::int64_t k = -1;
+          const auto [p, ec] = std::from_chars(v.data(), v.data() + v.size(), k);
+          if (v.empty() || v.size() > 18 || ec != std::errc{} || p != v.data() + v.size() || k < 0)
+            throw BadRequest{400,
+                             "query parameter segment: must be a segment_index (an integer >= 0), "
+                             "got '" + v + "'",
+                             "segment"};
+          o.segment = k;
+        }
+        if (q.count("whole_run")) {
+          const auto& v = q.at("whole_run");
+          if (v == "1" || v == "true")
+            o.whole_run = true;
+          else if (v != "0" && v != "false")
+            throw BadRequest{400, "query parameter whole_run: use 1, true, 0 or false, got '" + v +
+                                      "'",
+                             "whole_run"};
+        }
+        if (o.segment && o.whole_run)
+          throw BadRequest{400,
+                           "query parameters segment and whole_run exclude each other: give one "
+                           "of them",
+                           "whole_run"};
+        if (q.count("filter")) {
+          if (q.at("filter").empty())
+            throw BadRequest{400, "query parameter filter: empty (give a filter label)", "filter"};
+          o.filter = q.at("filter");
+        }
+        r.body = analysis::allan_json(db(), *id, o)
+                     .dump(-1, ' ', false, nlohmann::json::error_handler_t::replace);
+        return r;
+#else
+        throw BadRequest{501, "fogrig was built without the run analysis"};
+#endif
+      }
+      if (what == "segments" || what == "calibration") {
         parse_query(query, {});
         auto j = analysis_json(*id, what);
         if (!j) throw BadRequest{501, "fogrig was built without the run analysis"};

@@ -314,3 +314,37 @@ TEST_F(ApiTest, AnalysisEndpointsServeTheRunAnalysisOrSayItIsMissing) {
     EXPECT_TRUE(a.contains("lines"));
   }
 }
+
+// Issue 16 §2: /allan takes segment= and whole_run= (it answered "unknown query parameter
+// 'segment'"), defaults to the rest dwells, and refuses bad values by name.
+TEST_F(ApiTest, AllanTakesSegmentAndWholeRunAndDefaultsToTheRests) {
+  serve::Api api(db_);
+  const auto rests = get(api, "/api/runs/1/allan");
+  EXPECT_EQ(rests["source"], "rests");
+  ASSERT_EQ(rests["rests"].size(), 2u);  // demo.toml: a rest before and after the ladder
+  EXPECT_EQ(rests["segment"]["kind"], "rest");
+  const auto seg = get(api, "/api/runs/1/allan?segment=2");
+  EXPECT_EQ(seg["source"], "segment");
+  EXPECT_EQ(seg["segment"]["segment_index"], 2);
+  const auto whole = get(api, "/api/runs/1/allan?whole_run=1");
+  EXPECT_EQ(whole["source"], "whole_run");
+  EXPECT_EQ(whole["rate_steps"], true);
+  ASSERT_EQ(whole["warnings"].size(), 1u);
+  EXPECT_NE(whole["warnings"][0].get<std::string>().find("rate steps"), std::string::npos);
+  EXPECT_TRUE(whole["terms"]["K_deg_h15"].is_null());
+  EXPECT_TRUE(whole["terms"]["R_deg_h2"].is_null());
+  EXPECT_EQ(get(api, "/api/runs/1/allan?whole_run=false")["source"], "rests");
+  for (const auto& [target, parameter] :
+       std::vector<std::pair<std::string, std::string>>{{"/api/runs/1/allan?segment=x", "segment"},
+                                                        {"/api/runs/1/allan?segment=-1", "segment"},
+                                                        {"/api/runs/1/allan?whole_run=yes", "whole_run"},
+                                                        {"/api/runs/1/allan?segment=1&whole_run=1", "whole_run"},
+                                                        {"/api/runs/1/allan?filter=", "filter"}}) {
+    const auto e = get(api, target, 400);
+    EXPECT_EQ(e["parameter"], parameter) << target;
+  }
+  const auto unknown = get(api, "/api/runs/1/allan?segment=99", 400);
+  EXPECT_NE(unknown["error"].get<std::string>().find("no segment 99"), std::string::npos);
+  const auto nofilter = get(api, "/api/runs/1/allan?filter=nope", 400);
+  EXPECT_NE(nofilter["error"].get<std::string>().find("no filter 'nope'"), std::string::npos);
+}

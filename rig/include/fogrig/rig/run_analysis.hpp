@@ -60,18 +60,33 @@ class AnalysisError : public std::runtime_error {
 // ---- Allan deviation ------------------------------------------------------------------------
 
 struct AllanRunOptions {
-  std::string filter;                      ///< "" = the raw rate; else a filter label
-  std::optional<std::int64_t> segment;     ///< segment_index: only its dwell; empty = the run
+  std::string filter;                   ///< "" = the raw rate; else a filter label
+  /// segment_index: only its dwell. Empty (and not whole_run): the rest dwells (the default).
+  std::optional<std::int64_t> segment;
+  /// The whole run (each member of its logical run), rate steps included: warned, and no noise
+  /// term is identified when the table moved. Excludes `segment`.
+  bool whole_run = false;
   std::string taus = "octave";             ///< filters::analysis::parse_tau_set() syntax
   double confidence = 0.6826894921370859;  ///< two-sided, of adev_lo/adev_hi
   std::string method = "fit";              ///< "fit" or "slope": which terms are "terms"
 };
 
-/// Allan deviation (overlapping) of one run's rate (raw or one filter's values, the whole run or
-/// one segment's dwell), its 1-sigma-type confidence bounds, the IEEE Std 952 noise terms by
-/// both methods, and the fitted lines (adev = coefficient * tau^slope) a log-log plot draws.
-/// Throws AnalysisError: unknown run/filter/segment, a bad tau set, fewer than 3 samples, a
-/// NaN sample (naming its sample_index).
+/// Allan deviation (overlapping) of one run's rate (raw or one filter's values), its
+/// 1-sigma-type confidence bounds, the IEEE Std 952 noise terms by both methods with their
+/// standard errors and identification status, and the fitted lines (adev = coefficient *
+/// tau^slope) a log-log plot draws. Over (docs/analysis.md, "allan_json"):
+/// - by default the run's static data: every complete `rest` dwell of its logical run, each
+///   analysed on its own and listed under `rests`; the one with the most samples is the result
+///   at the top level (today's keys);
+/// - `segment`: that segment's dwell; `whole_run`: every sample, with a warning (and no term
+///   identified) when the run has rate steps.
+/// Gap-aware: a record is cut into stretches at the gaps table's rows, at device-time jumps, at
+/// missing values and missing rows; the stretches' Allan sums are pooled
+/// (filters::analysis::allan_deviation_pooled()), never joined or interpolated. Every output
+/// names the segments and stretches used. Throws AnalysisError: unknown run/filter/segment,
+/// segment and whole_run together, a bad tau set (bad_request); a run without a usable rest
+/// dwell (naming --segment N and --whole-run), a segment without 3 evenly spaced samples
+/// (unusable_data).
 [[nodiscard]] nlohmann::ordered_json allan_json(store::RunStore& store, store::RunId run,
                                                 const AllanRunOptions& options = {});
 
