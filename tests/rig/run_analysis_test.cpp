@@ -557,3 +557,144 @@ TEST(RunAnalysis, AllanOfAStaticRunGivesTheWhiteNoiseAngleRandomWalk) {
   o.segment = 9;
   EXPECT_THROW((void)ra::allan_json(s, m.run, o), ra::AnalysisError);
 }
+
+// ---- issue 16 §2: Allan deviation of a stored run's static data ------------------------------
+
+// Every top-level key `allan RUN --json` had before (docs/analysis.md) is still there, for the
+// longest rest; every rest is under `rests`; the segments used are named.
+TEST(RunAnalysis, AllanDefaultsToTheRestDwellsAndKeepsEveryKey) {
+  store::RunStore s(":memory:");
+  const Made m = make_run(s, {{"rest", 0.0, 1.0, 60.0}, {"rate", 10.0, 1.0, 5.0},
+                              {"rest", 0.0, 1.0, 90.0}, {"rate", -10.0, 1.0, 5.0}},
+                          {1.0, 0.01, 0.01, 21});
+  const auto j = ra::allan_json(s, m.run, {});
+  for (const char* key : {"run_id", "signal", "segment", "first_sample_index", "n", "fs", "unit",
+                          "kind", "confidence", "tau", "adev", "adev_lo", "adev_hi", "m", "edf",
+                          "noise", "noise_identified", "method", "terms", "terms_slope",
+                          "terms_fit", "lines"})
+    EXPECT_TRUE(j.contains(key)) << key;
+  EXPECT_EQ(j["source"], "rests");
+  ASSERT_EQ(j["rests"].size(), 2u);
+  EXPECT_EQ(j["segment"]["segment_index"], 2);  // the longer rest is the result
+  EXPECT_EQ(j["n"], 9000);
+  EXPECT_EQ(j["rests"][0]["segment_index"], 0);
+  EXPECT_EQ(j["rests"][0]["n"], 6000);
+  EXPECT_EQ(j["rests"][0]["longest"], false);
+  EXPECT_EQ(j["rests"][1]["longest"], true);
+  EXPECT_EQ(j["segments_used"].size(), 2u);
+  EXPECT_EQ(j["stretch_count"], 1);
+  // Each rest's N: sigma / sqrt(fs) * 60 = 0.06 deg/sqrt(h), within 3 stated sigmas.
+  for (const auto& r : j["rests"]) {
+    const double n = r["terms"]["N_deg_rt_h"].get<double>();
+    const double sn = r["terms_sigma"]["N_deg_rt_h"].get<double>();
+    EXPECT_NEAR(n, 0.06, 3.0 * sn) << r["segment_index"];
+    EXPECT_LT(sn, 0.03 * 0.06);
+    EXPECT_EQ(r["terms_status"]["N_deg_rt_h"], "identified");
+    EXPECT_TRUE(r["terms"]["K_deg_h15"].is_null());
+    EXPECT_TRUE(r["terms"]["R_deg_h2"].is_null());
+  }
+  // The whole run: its steps are said, and nothing is fitted to them.
+  ra::AllanRunOptions w;
+  w.whole_run = true;
+  const auto wj = ra::allan_json(s, m.run, w);
+  EXPECT_EQ(wj["rate_steps"], true);
+  ASSERT_EQ(wj["warnings"].size(), 1u);
+  EXPECT_NE(wj["warnings"][0].get<std::string>().find("has rate steps (2 segment(s)"),
+            std::string::npos)
+      << wj["warnings"][0];
+  for (const auto& [k, v] : wj["terms"].items()) EXPECT_TRUE(v.is_null()) << k;
+  EXPECT_TRUE(wj["lines"].empty());
+  EXPECT_EQ(wj["terms_status"]["R_deg_h2"], "rate_steps");
+  w.segment = 1;
+  EXPECT_THROW((void)ra::allan_json(s, m.run, w), ra::AnalysisError);
+}
+
+TEST(RunAnalysis, AllanOfARunWithoutARestIsRefusedNamingBothOptions) {
+  store::RunStore s(":memory:");
+  const Made m = make_run(s, {{"rate", 10.0, 1.0, 20.0}, {"rate", -10.0, 1.0, 20.0}},
+                          {1.0, 0.01, 0.01, 22});
+  try {
+    (void)ra::allan_json(s, m.run, {});
+    ADD_FAILURE() << "accepted";
+  } catch (const ra::AnalysisError& e) {
+    EXPECT_EQ(e.kind(), ra::AnalysisError::Kind::unusable_data);
+    const std::string msg = e.what();
+    EXPECT_NE(msg.find("no rest dwell"), std::string::npos) << msg;
+    EXPECT_NE(msg.find("--segment N"), std::string::npos) << msg;
+    EXPECT_NE(msg.find("--whole-run"), std::string::npos) << msg;
+  }
+  ra::AllanRunOptions o;
+  o.segment = 1;  // a constant-rate dwell: fine
+  EXPECT_EQ(ra::allan_json(s, m.run, o)["source"], "segment");
+}
+
+// A gap (table gaps) inside a rest cuts it into two stretches whose Allan sums are pooled: the
+// result is the curve without the step over the gap (here the rate jumps by 2 deg/s there, as
+// a drifting gyro would over a long stall); joined, the step dominated. A NaN value cuts too.
+TEST(RunAnalysis, AGapInsideARestCutsItIntoPooledStretches) {
+  store::RunStore s(":memory:");
+  constexpr std::int64_t kN = 20000, kGapAt = 8000, kLost = 50, kNaNAt = 15000;
+  store::NewRun nr;
+  nr.plan_name = "gap";
+  nr.gyro_rate_hz = kFs;
+  nr.step_count = 1;
+  const auto run = s.create_run(nr);
+  std::mt19937_64 rng(23);
+  std::normal_distribution<double> noise(0.0, 0.01);
+  {
+    store::RunRecorder rec(s, run, {});
+    store::SegmentStart ss;
+    ss.kind = "rest";
+    ss.commanded_rate_dps = 0.0;
+    ss.input_axis_rate_dps = 0.0;
+    const auto seg = rec.begin_segment(ss);
+    rec.mark_dwell_start(seg, 0, 0);
+    for (std::int64_t k = 0; k < kN; ++k) {
+      const std::int64_t frame = k + (k >= kGapAt ? kLost : 0);
+      if (k == kGapAt) {
+        store::Gap g;
+        g.segment_index = seg;
+        g.sample_index = k;
+        g.frames_missed = kLost;
+        g.device_start_t_ns = std::llround(static_cast<double>(k) / kFs * 1e9);
+        g.device_end_t_ns = std::llround(static_cast<double>(frame) / kFs * 1e9);
+        g.t_ns = g.device_end_t_ns;
+        g.phase = "dwell";
+        g.action = "continue";
+        ASSERT_TRUE(rec.add_gap(g));
+      }
+      store::Sample smp;
+      smp.sample_index = k;
+      smp.t_ns = std::llround(static_cast<double>(frame) / kFs * 1e9);
+      smp.device_t_ns = smp.t_ns;
+      smp.device_seq = static_cast<std::uint8_t>(frame % 128);
+      smp.status = 4;
+      smp.rate_dps = (k == kNaNAt ? std::nan("") : 0.0) + (k >= kGapAt ? 2.0 : 0.0) + noise(rng);
+      smp.temperature_c = 25.0;
+      ASSERT_TRUE(rec.add_sample(smp));
+    }
+    rec.mark_dwell_end(seg, kN, std::llround(static_cast<double>(kN + kLost) / kFs * 1e9));
+    rec.end_segment(seg, store::SegmentStatus::complete);
+    rec.finish(store::RunStatus::completed);
+  }
+  const auto j = ra::allan_json(s, run, {});
+  ASSERT_EQ(j["stretch_count"], 3);
+  EXPECT_EQ(j["stretches"][0]["last_sample_index"], kGapAt - 1);
+  EXPECT_EQ(j["stretches"][1]["first_sample_index"], kGapAt);
+  EXPECT_EQ(j["stretches"][1]["last_sample_index"], kNaNAt - 1);
+  EXPECT_EQ(j["stretches"][2]["first_sample_index"], kNaNAt + 1);
+  EXPECT_EQ(j["cuts"]["gaps"], 1);
+  EXPECT_EQ(j["cuts"]["missing_values"], 1);
+  EXPECT_EQ(j["cuts"]["samples_left_out"], 1);
+  EXPECT_EQ(j["n"], kN - 1);
+  EXPECT_EQ(j["rests"][0]["stretch_count"], 3);
+  // White 0.01 deg/s at 100 Hz: N = 0.06 deg/sqrt(h), the step not in it.
+  const double n = j["terms"]["N_deg_rt_h"].get<double>();
+  EXPECT_NEAR(n, 0.06, 3.0 * j["terms_sigma"]["N_deg_rt_h"].get<double>());
+  for (std::size_t i = 0; i < j["tau"].size(); ++i) {
+    const double white = 0.01 / std::sqrt(j["m"][i].get<double>());
+    EXPECT_LT(j["adev"][i].get<double>(), 2.0 * white) << "tau " << j["tau"][i];
+  }
+  EXPECT_TRUE(j["terms"]["K_deg_h15"].is_null());
+  EXPECT_TRUE(j["terms"]["R_deg_h2"].is_null());
+}
