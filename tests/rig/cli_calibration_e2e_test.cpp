@@ -457,3 +457,48 @@ TEST(CliCalibrationE2E, EveryRunArgumentTakesRunColonN) {
   EXPECT_NE(show.out.find("device speed x20"), std::string::npos) << show.out;
   EXPECT_EQ(show.out.find("x20.000000"), std::string::npos) << show.out;
 }
+
+// Issue 16 §2 end to end: `fogrig allan RUN` of the plan's run (two 30 s rests around the rate
+// ladder) against a mock FOG whose angle random walk is kNoiseArw: by default each rest dwell's
+// N is the mock's within its stated uncertainty, nothing is fitted to the steps (K and R not
+// identified); `--whole-run` warns of the steps and identifies nothing.
+TEST(CliAllanE2E, EachRestGivesTheMocksArwWithinItsSigma) {
+  Truth t;
+  t.seed = 31;
+  Recorded rec;
+  ASSERT_TRUE(rec.record(t));
+  const auto j = json_of(run({bin("fogrig"), "allan", "run:1", "--db", rec.db, "--json"}));
+  ASSERT_FALSE(j.is_discarded());
+  EXPECT_EQ(j["source"], "rests");
+  ASSERT_EQ(j["rests"].size(), 2u);
+  for (const auto& r : j["rests"]) {
+    EXPECT_EQ(r["kind"], "rest");
+    EXPECT_NEAR(r["dwell_s"].get<double>(), 30.0, 0.02);
+    const double n = r["terms"]["N_deg_rt_h"].get<double>();
+    const double sn = r["terms_sigma"]["N_deg_rt_h"].get<double>();
+    EXPECT_NEAR(n, kNoiseArw, 3.0 * sn) << r["segment_index"];
+    // White noise over 3000 samples: N to ~1.3 % at best; the stated sigma is that, not more
+    // than 2.5 times it.
+    EXPECT_GT(sn, 0.4 * kNoiseArw / std::sqrt(2.0 * 3000.0));
+    EXPECT_LT(sn, 2.5 * kNoiseArw / std::sqrt(2.0 * 3000.0));
+    for (const char* k : {"B_deg_h", "K_deg_h15", "R_deg_h2"})
+      EXPECT_TRUE(r["terms"][k].is_null()) << k << " " << r["terms"][k];
+  }
+  EXPECT_EQ(j["terms"], j["rests"][j["rests"][0]["longest"].get<bool>() ? 0 : 1]["terms"]);
+  const auto text = run({bin("fogrig"), "allan", "1", "--db", rec.db});
+  ASSERT_EQ(text.exit_code, 0) << text.err;
+  EXPECT_NE(text.out.find("the rest dwells (static data); the result: segment"), std::string::npos)
+      << text.out;
+  EXPECT_NE(text.out.find("Every rest dwell"), std::string::npos) << text.out;
+
+  const auto whole = run({bin("fogrig"), "allan", "1", "--db", rec.db, "--whole-run", "--json"});
+  ASSERT_EQ(whole.exit_code, 0) << whole.err;
+  EXPECT_NE(whole.err.find("warning: run 1 has rate steps"), std::string::npos) << whole.err;
+  const auto w = json::parse(whole.out);
+  for (const auto& [k, v] : w["terms"].items()) EXPECT_TRUE(v.is_null()) << k;
+  EXPECT_TRUE(w["lines"].empty());
+  const auto both =
+      run({bin("fogrig"), "allan", "1", "--db", rec.db, "--whole-run", "--segment", "0"});
+  EXPECT_EQ(both.exit_code, 2);
+  EXPECT_NE(both.err.find("--segment and --whole-run exclude each other"), std::string::npos);
+}
