@@ -202,6 +202,13 @@ try {
     const pts = await page.evaluate(() => window.fogrig.allanPoints);
     assert(pts > 3, `allan points ${pts}`);
     assert(await page.$('#allan-chart canvas'), 'allan canvas');
+    // Issue 16 §2: the Allan card is the rest dwells' (static data), names its segment, lists
+    // every rest, and draws no line through rate steps (no "R fit").
+    const allan = await page.textContent('#allan');
+    assert(allan.includes('rest dwells (static data); the result: segment 0'), `allan source: ${allan}`);
+    assert((await page.$$('#allan-rests tbody tr')).length === 2, 'a row per rest dwell');
+    assert(/N [0-9.e+-]+ ± [0-9.e+-]+ °\/√h/.test(allan), `N with its sigma: ${allan}`);
+    assert(!allan.includes('R fit'), `no R fit line: ${allan}`);
     assert(await page.$('#samples-chart canvas'), 'samples canvas');
     assert(await page.$('#segments table'), 'segments table');
     assert(await page.$('#calibration-chart canvas'), 'calibration residual plot');

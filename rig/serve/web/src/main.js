@@ -539,16 +539,45 @@ function errorCard(app, title, msg) {
   app.append(el('div', { class: 'card' }, el('h3', { text: title }), el('div', { class: 'muted', text: `not available: ${msg}` })));
 }
 
+// A term with its 1-sigma error, or why it is not given (docs/analysis.md, "allan_json").
+function termText(terms, sigmas, status, key, unit) {
+  const v = (terms || {})[key];
+  if (v === null || v === undefined) {
+    const st = (status || {})[key];
+    return st === 'unsupported' ? 'not identified (beyond the supported τ)' : st === 'rate_steps' ? 'not identified (rate steps)' : '-';
+  }
+  const s = (sigmas || {})[key];
+  return `${fmt(v)}${s !== null && s !== undefined ? ` ± ${fmt(s, 2)}` : ''} ${unit}`;
+}
+
+function allanSource(a) {
+  const seg = a.segment;
+  if (a.source === 'rests' && seg) return `rest dwells (static data); the result: segment ${seg.segment_index}${a.logical_run && a.logical_run.runs.length > 1 ? ` of run ${seg.run_id}` : ''}, the longest`;
+  if (a.source === 'segment' && seg) return `segment ${seg.segment_index} (${seg.kind}) dwell`;
+  if (a.source === 'whole_run') return 'the whole run, rate steps included';
+  return a.segment ? `segment ${a.segment.segment_index}` : 'the whole run';
+}
+
 function renderAllan(app, a) {
   if (!a || a.error) return errorCard(app, 'Allan deviation', a ? a.error : 'missing');
   const box = el('div', { id: 'allan-chart' });
   const t = a.terms || {};
-  app.append(el('div', { class: 'card' },
-    el('h3', { text: `Allan deviation (${a.kind}, ${a.signal}, n = ${a.n}, ${fmt(100 * a.confidence, 3)} % bounds) [deg/s]` }),
+  const stretches = a.stretch_count > 1 ? `, ${a.stretch_count} stretches cut at gaps (Allan sums pooled per stretch)` : '';
+  const range = a.supported_tau_s ? `supported τ ${fmt(a.supported_tau_s.min)} … ${fmt(a.supported_tau_s.max)} s (edf ≥ 10)` : '';
+  const rests = (a.rests || []).length ? el('table', { id: 'allan-rests' },
+    el('thead', {}, el('tr', {}, ['rest', 'dwell s', 'n', 'stretches', 'N °/√h', 'B °/h', 'K °/h^1.5', 'R °/h²'].map((x) => el('th', { text: x })))),
+    el('tbody', {}, a.rests.map((r) => el('tr', { 'data-segment': r.segment_index, class: r.longest ? 'longest' : '' },
+      el('td', { text: `${a.logical_run && a.logical_run.runs.length > 1 ? `run ${r.run_id} ` : ''}segment ${r.segment_index}${r.longest ? ' (the result)' : ''}` }),
+      el('td', { class: 'num', text: fixed(r.dwell_s, 1) }), el('td', { class: 'num', text: r.n }), el('td', { class: 'num', text: r.stretch_count }),
+      ...[['N_deg_rt_h', ''], ['B_deg_h', ''], ['K_deg_h15', ''], ['R_deg_h2', '']].map(([k, u]) => el('td', { class: 'num', text: termText(r.terms, r.terms_sigma, r.terms_status, k, u) })))))) : null;
+  app.append(el('div', { class: 'card', id: 'allan' },
+    el('h3', { text: `Allan deviation (${a.kind}, ${a.signal}, ${allanSource(a)}, n = ${a.n}${stretches}, ${fmt(100 * a.confidence, 3)} % bounds) [deg/s]` }),
+    ...(a.warnings || []).map((w) => el('div', { class: 'filter-note', 'data-warning': 'allan', text: `⚠ ${w}` })),
     el('div', { class: 'terms', id: 'allan-terms' },
-      el('span', {}, el('b', { text: 'N ' }), `${fmt(t.N_deg_rt_h)} °/√h`), el('span', {}, el('b', { text: 'B ' }), `${fmt(t.B_deg_h)} °/h`),
-      el('span', {}, el('b', { text: 'K ' }), `${fmt(t.K_deg_h15)} °/h^1.5`), el('span', { class: 'muted', text: `(method: ${a.method})` })),
-    box));
+      el('span', {}, el('b', { text: 'N ' }), termText(t, a.terms_sigma, a.terms_status, 'N_deg_rt_h', '°/√h')), el('span', {}, el('b', { text: 'B ' }), termText(t, a.terms_sigma, a.terms_status, 'B_deg_h', '°/h')),
+      el('span', {}, el('b', { text: 'K ' }), termText(t, a.terms_sigma, a.terms_status, 'K_deg_h15', '°/h^1.5')), el('span', {}, el('b', { text: 'R ' }), termText(t, a.terms_sigma, a.terms_status, 'R_deg_h2', '°/h²')),
+      el('span', { class: 'muted', text: `(method: ${a.method}; ± 1 σ; ${range})` })),
+    box, rests));
   const tau = a.tau, lines = a.lines || [];
   const series = [{}, { label: 'ADEV', stroke: '#175cd3', paths: () => null, points: { show: true, size: 6, fill: '#175cd3' } },
     ...lines.map((l, i) => ({ label: `${l.term} fit`, stroke: COLORS[(i + 2) % COLORS.length], dash: [5, 3], width: 1.5 }))];
