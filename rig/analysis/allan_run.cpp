@@ -281,6 +281,10 @@ std::vector<std::size_t> cluster_sizes(const AllanRunOptions& o, std::size_t n, 
   return m;
 }
 
+void copy_keys(ojson& to, const ojson& from, std::initializer_list<const char*> keys) {
+  for (const char* k : keys) to[k] = from[k];
+}
+
 // The result's keys at the top level, in today's order (the contract of docs/analysis.md):
 // run_id, signal, segment, first_sample_index, n, fs, unit, kind, confidence, the curve, method,
 // terms, terms_slope, terms_fit, lines; then what was added.
@@ -298,17 +302,8 @@ ojson top_level(store::RunId run, const AllanRunOptions& o, double fs, ojson seg
   j["confidence"] = o.confidence;
   j.update(a["curve"]);
   j["method"] = o.method;
-  j["terms"] = a["terms"];
-  j["terms_slope"] = a["terms_slope"];
-  j["terms_fit"] = a["terms_fit"];
-  j["lines"] = a["lines"];
-  j["terms_sigma"] = a["terms_sigma"];
-  j["terms_status"] = a["terms_status"];
-  j["supported_tau_s"] = a["supported_tau_s"];
-  j["last_sample_index"] = a["last_sample_index"];
-  j["stretch_count"] = a["stretch_count"];
-  j["stretches"] = a["stretches"];
-  j["cuts"] = a["cuts"];
+  copy_keys(j, a, {"terms", "terms_slope", "terms_fit", "lines", "terms_sigma", "terms_status",
+                   "supported_tau_s", "last_sample_index", "stretch_count", "stretches", "cuts"});
   return j;
 }
 
@@ -535,17 +530,10 @@ nlohmann::ordered_json allan_json(store::RunStore& store, store::RunId run,
     e["longest"] = i == best;
     e["n"] = a["n"];
     e["dwell_s"] = static_cast<double>(*rest.seg.dwell_end_index - *rest.seg.dwell_start_index) / fs;
-    e["stretch_count"] = a["stretch_count"];
-    e["stretches"] = a["stretches"];
-    e["cuts"] = a["cuts"];
+    copy_keys(e, a, {"stretch_count", "stretches", "cuts"});
     e.update(a["curve"]);
-    e["terms"] = a["terms"];
-    e["terms_sigma"] = a["terms_sigma"];
-    e["terms_status"] = a["terms_status"];
-    e["terms_slope"] = a["terms_slope"];
-    e["terms_fit"] = a["terms_fit"];
-    e["supported_tau_s"] = a["supported_tau_s"];
-    e["lines"] = a["lines"];
+    copy_keys(e, a, {"terms", "terms_sigma", "terms_status", "terms_slope", "terms_fit",
+                     "supported_tau_s", "lines"});
     list.push_back(std::move(e));
     used.push_back({{"run_id", rest.rec.run}, {"segment_index", rest.seg.segment_index}});
     if (i == best) result = std::move(a);

@@ -305,6 +305,16 @@ std::optional<PowerLawNoise> lag1_noise(std::size_t count, Values v) {
   }
 }
 
+// A deviation (or its bound) beyond a double: refused, never returned as inf or nan.
+[[noreturn]] void beyond_double(double tau_s) {
+  char what[96];
+  std::snprintf(what, sizeof what, "%.6g", tau_s);
+  throw std::invalid_argument(
+      std::string("the Allan deviation at tau ") + what +
+      " s (or its upper confidence bound) is beyond the range of a double (1.8e308): the "
+      "samples are too large; rescale them");
+}
+
 }  // namespace
 
 const char* noise_name(PowerLawNoise noise) noexcept {
@@ -552,14 +562,8 @@ std::vector<AllanPoint> allan_deviation(std::span<const double> rate, double fs_
     const auto ci = chi2_interval(adev_scaled, p.edf, options.confidence);
     p.adev_lo = std::ldexp(ci.lo, -shift);
     p.adev_hi = std::ldexp(ci.hi, -shift);
-    if (!std::isfinite(p.tau_s) || !std::isfinite(p.adev_hi)) {
-      char what[96];
-      std::snprintf(what, sizeof what, "%.6g", static_cast<double>(m) / fs_hz);
-      throw std::invalid_argument(
-          std::string("the Allan deviation at tau ") + what +
-          " s (or its upper confidence bound) is beyond the range of a double (1.8e308): the "
-          "samples are too large; rescale them");
-    }
+    if (!std::isfinite(p.tau_s) || !std::isfinite(p.adev_hi))
+      beyond_double(static_cast<double>(m) / fs_hz);
     out.push_back(p);
   }
   return out;
@@ -609,14 +613,7 @@ std::vector<AllanPoint> allan_deviation_pooled(std::span<const std::span<const d
     const auto ci = chi2_interval(p.adev, p.edf, options.confidence);
     p.adev_lo = ci.lo;
     p.adev_hi = ci.hi;
-    if (!std::isfinite(p.adev) || !std::isfinite(p.adev_hi)) {
-      char what[96];
-      std::snprintf(what, sizeof what, "%.6g", p.tau_s);
-      throw std::invalid_argument(
-          std::string("the Allan deviation at tau ") + what +
-          " s (or its upper confidence bound) is beyond the range of a double (1.8e308): the "
-          "samples are too large; rescale them");
-    }
+    if (!std::isfinite(p.adev) || !std::isfinite(p.adev_hi)) beyond_double(p.tau_s);
     out.push_back(p);
   }
   return out;
