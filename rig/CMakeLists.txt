@@ -84,6 +84,13 @@ target_link_libraries(fogrig_rig PUBLIC nlohmann_json::nlohmann_json)
 # run/ (the runner: state machine, interlocks, live filters, terminal progress) and `fogrig run`.
 target_sources(fogrig_rig PRIVATE
   run/runner.cpp
+  run/runner_devices.cpp
+  run/step_machine.cpp
+  run/interlock_supervisor.cpp
+  run/sample_gate.cpp
+  run/run_recording.cpp
+  run/stall_watch.cpp
+  run/command_hints.cpp
   run/filter_pipeline.cpp
   run/progress_sink.cpp
   cli/mock_bench.cpp

@@ -8,8 +8,10 @@ fogrig_add_tests(fogrig_cli_integration_tests LABEL integration
 fogrig_add_tests(fogrig_rig_tests LABEL unit
   SOURCES plan_loader_test.cpp plan_timeline_test.cpp run_store_test.cpp run_recorder_test.cpp
           run_analysis_test.cpp
-          runner_test.cpp
+          runner_test.cpp step_machine_test.cpp
   LIBS fogrig::rig SQLiteCpp)
+# The runner's parts (rig/run/*.hpp) are private to the library; their unit tests include them.
+target_include_directories(fogrig_rig_tests PRIVATE ${PROJECT_SOURCE_DIR}/rig)
 fogrig_add_tests(fogrig_rig_cli_tests LABEL integration TIMEOUT 180
   SOURCES cli_plan_test.cpp cli_store_test.cpp cli_run_analysis_test.cpp cli_bad_input_test.cpp
           cli_strict_input_test.cpp plan_golden_test.cpp

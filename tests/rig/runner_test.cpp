@@ -282,6 +282,29 @@ TEST(Runner, SigintAborts) {
   b.expect_all_stored(o);
 }
 
+// Event details are JSON (nlohmann): a reason with control characters (a tab, a newline, 0x01)
+// is escaped in the counters event's details, not dropped, so it reads back as given.
+TEST(Runner, AnAbortReasonWithControlCharactersIsEscapedInTheEventJson) {
+  Bench b(plan_text());
+  const std::string reason = "operator:\tline one\nline two \x01 end \"quoted\" \\";
+  rig::Runner r(b.io, b.p, b.table, b.gyro, b.st, b.opt);
+  b.gyro.before_frame = [&](std::uint64_t n) {
+    if (n == 250) r.request_abort(reason);
+  };
+  const auto o = r.run();
+  b.expect_aborted(o, "operator:");
+  EXPECT_EQ(o.reason, reason);
+  int counters = 0;
+  for (const auto& e : b.st.events(o.run_id)) {
+    if (e.kind != "counters") continue;
+    ++counters;
+    const auto j = nlohmann::json::parse(e.details_json);
+    EXPECT_EQ(j["reason"].get<std::string>(), reason) << e.details_json;
+    EXPECT_EQ(e.details_json.find('\n'), std::string::npos) << "raw newline in JSON text";
+  }
+  EXPECT_EQ(counters, 1);
+}
+
 // A stall longer than gap_max (2 s of device time: 40 ms at speed 50, here at least 50 ms of
 // wall time) is gyro_stall's: with `pause` the table stops and the step repeats.
 TEST(Runner, LongStallWithPausePolicyRepeatsTheStepAndCompletes) {
