@@ -81,7 +81,8 @@ target_sources(fogrig_rig PRIVATE
   cli/cmd_segments.cpp
   cli/cmd_refilter.cpp)
 target_link_libraries(fogrig_rig PUBLIC nlohmann_json::nlohmann_json)
-# run/ (the runner: state machine, interlocks, live filters, terminal progress) and `fogrig run`.
+# run/ (the runner: the step machine and its parts, the Asio shell, live filters, terminal progress)
+# and `fogrig run`.
 target_sources(fogrig_rig PRIVATE
   run/runner.cpp
   run/runner_devices.cpp

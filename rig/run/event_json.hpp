@@ -25,4 +25,11 @@ using DetailsJson = nlohmann::ordered_json;
   return std::strtod(b, nullptr);
 }
 
+/// A duration in ms as the runner's messages give it: one decimal ("12.5").
+[[nodiscard]] inline std::string format_ms(double ms) {
+  char b[32];
+  std::snprintf(b, sizeof b, "%.1f", ms);
+  return b;
+}
+
 }  // namespace fogrig::rig

@@ -17,7 +17,9 @@ void RunRecording::open(store::RunId id, const std::vector<std::string>& filter_
   t0_ = t0;
 }
 
-std::int64_t RunRecording::now_ns() const { return ns_of(Clock::now()); }
+std::int64_t RunRecording::now_ns() const {
+  return ns_of(Clock::now());
+}
 
 std::int64_t RunRecording::ns_of(Timestamp t) const {
   return std::chrono::duration_cast<std::chrono::nanoseconds>(t - t0_).count();
@@ -154,17 +156,16 @@ void RunRecording::check_queue(Clock::time_point now) {
                 std::to_string(st.blocked_for.count() / 1000) + " s (" +
                 (st.busy_retries > 0 ? "locked by another connection"
                                      : "another connection's lock, or a stalled disk") +
-                "): recording goes on into the queue, " + queue +
-                "; a full queue aborts the run");
+                "): recording goes on into the queue, " + queue + "; a full queue aborts the run");
     }
   } else if (store_blocked_ && st.blocked_for < std::chrono::seconds(1)) {
     store_blocked_ = false;
     event("store", Severity::info,
           "the run database takes commits again; " + std::string(queue) + " being written");
   }
-  const double fill = std::max(
-      st.capacity_rows ? static_cast<double>(st.queued_rows) / st.capacity_rows : 0.0,
-      st.capacity_bytes ? static_cast<double>(st.queued_bytes) / st.capacity_bytes : 0.0);
+  const double fill =
+      std::max(st.capacity_rows ? static_cast<double>(st.queued_rows) / st.capacity_rows : 0.0,
+               st.capacity_bytes ? static_cast<double>(st.queued_bytes) / st.capacity_bytes : 0.0);
   static constexpr double kLevels[] = {0.25, 0.5, 0.75, 0.9};
   if (fill < 0.1) fill_level_ = 0;
   while (fill_level_ < std::size(kLevels) && fill >= kLevels[fill_level_]) {
@@ -180,8 +181,10 @@ std::string RunRecording::fault_reason() const {
   return !st.error.empty() ? "recorder writer failed: " + st.error
          : st.blocked_for >= std::chrono::seconds(1)
              ? "recorder queue full (" + std::to_string(st.queued_rows) + " rows, " +
-                   std::to_string(st.queued_bytes >> 20) + " MiB waiting): the run database has "
-                   "taken no commit for " + std::to_string(st.blocked_for.count() / 1000) + " s" +
+                   std::to_string(st.queued_bytes >> 20) +
+                   " MiB waiting): the run database has "
+                   "taken no commit for " +
+                   std::to_string(st.blocked_for.count() / 1000) + " s" +
                    (st.busy_retries > 0 ? " (locked by another connection)" : "")
              : "recorder queue full (" + std::to_string(st.queued_rows) + " of " +
                    std::to_string(st.capacity_rows) + " rows waiting): the disk cannot keep up";

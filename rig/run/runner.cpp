@@ -21,12 +21,6 @@ using K = Command::Kind;
 
 namespace {
 
-std::string format_ms(double ms) {
-  char b[32];
-  std::snprintf(b, sizeof b, "%.1f", ms);
-  return b;
-}
-
 double steady_s(Clock::time_point t) {
   return std::chrono::duration<double>(t.time_since_epoch()).count();
 }
@@ -34,7 +28,7 @@ double steady_s(Clock::time_point t) {
 }  // namespace
 
 Runner::Impl::Impl(asio::io_context& io, const plan::Plan& p, drivers::Turntable& table,
-     drivers::Gyroscope& gyro, store::RunStore& st, RunnerOptions o)
+                   drivers::Gyroscope& gyro, store::RunStore& st, RunnerOptions o)
     : io_(io),
       plan_(p),
       table_(table),
@@ -145,7 +139,8 @@ Clock::duration Runner::Impl::timeout_wall(Seconds device) const {
   return device_to_wall(device, opt_.speed);
 }
 
-void Runner::Impl::chain(std::shared_ptr<std::vector<Op>> ops, std::size_t i, drivers::Turntable::Done done) {
+void Runner::Impl::chain(std::shared_ptr<std::vector<Op>> ops, std::size_t i,
+                         drivers::Turntable::Done done) {
   if (i == ops->size()) return done({});
   auto self = shared_from_this();
   (*ops)[i]([self, ops, i, done = std::move(done)](std::error_code ec) mutable {
@@ -232,8 +227,8 @@ void Runner::Impl::gate_now() {
                  std::to_string(b->samples) + " samples (" +
                  std::to_string(std::llround(b->wall_ms)) +
                  " ms) behind the table; the step's hold and dwell start after them",
-             details_text(DetailsJson{{"samples", b->samples},
-                                      {"wall_ms", fixed_decimals(b->wall_ms, 6)}}));
+             details_text(
+                 DetailsJson{{"samples", b->samples}, {"wall_ms", fixed_decimals(b->wall_ms, 6)}}));
 }
 
 void Runner::Impl::acknowledge(const CommandHints::Issued& h, bool acknowledged) {
@@ -318,8 +313,8 @@ void Runner::Impl::on_sample(const drivers::GyroReading& r) {
     const auto before = rec_.next_index();
     rec_.event("gap", Severity::warning,
                std::to_string(missed) + " frame" + (missed == 1 ? "" : "s") +
-                   " missing before sample " + std::to_string(before) + " (" +
-                   format_ms(gap_ms) + " ms of device time)",
+                   " missing before sample " + std::to_string(before) + " (" + format_ms(gap_ms) +
+                   " ms of device time)",
                details_text(DetailsJson{{"frames_missed", missed},
                                         {"before_sample", before},
                                         {"device_ms", fixed_decimals(gap_ms, 1)}}));
@@ -364,14 +359,14 @@ void Runner::Impl::on_sample(const drivers::GyroReading& r) {
                      gyro_link_up_));
 }
 
-void Runner::Impl::on_gap(std::uint64_t missed, std::uint64_t prev_dev, const drivers::GyroReading& r,
-            std::int64_t sample_index) {
+void Runner::Impl::on_gap(std::uint64_t missed, std::uint64_t prev_dev,
+                          const drivers::GyroReading& r, std::int64_t sample_index) {
   const auto action = m_.gap_action(missed);
   store::Gap g;
   g.sample_index = sample_index;
   g.frames_missed = static_cast<std::int64_t>(missed);
-  g.device_start_t_ns = static_cast<std::int64_t>(
-      std::llround(static_cast<double>(prev_dev + 1) / rate_hz_ * 1e9));
+  g.device_start_t_ns =
+      static_cast<std::int64_t>(std::llround(static_cast<double>(prev_dev + 1) / rate_hz_ * 1e9));
   g.device_end_t_ns = static_cast<std::int64_t>(std::llround(r.device_time.count() * 1e9));
   g.t_ns = rec_.ns_of(r.host_arrival());
   g.phase = m_.gap_phase();
@@ -482,4 +477,3 @@ std::size_t resume_step(store::RunStore& store, store::RunId run, const plan::Pl
 }
 
 }  // namespace fogrig::rig
-

@@ -178,9 +178,9 @@ void Runner::Impl::pause(Cause cause, Seconds timeout) {
   auto self = shared_from_this();
   table_.async_stop_all([self](std::error_code ec) {
     if (ec)
-      self->rec_.event("stop", Severity::error,
-                       "stop while pausing not confirmed (" + ec.message() +
-                           "); the table's watchdog stops it");
+      self->rec_.event(
+          "stop", Severity::error,
+          "stop while pausing not confirmed (" + ec.message() + "); the table's watchdog stops it");
   });
   pause_timer_.expires_after(timeout_wall(timeout));
   std::weak_ptr<Impl> w = weak_from_this();
@@ -213,9 +213,8 @@ void Runner::Impl::resume() {
   std::vector<Op> ops;
   if (table_.state() != drivers::Turntable::State::active) {
     ops.push_back([this](auto d) { table_.async_activate(std::move(d)); });
-    ops.push_back([this](auto d) {
-      table_.async_set_watchdog(plan_.devices.table.watchdog, std::move(d));
-    });
+    ops.push_back(
+        [this](auto d) { table_.async_set_watchdog(plan_.devices.table.watchdog, std::move(d)); });
   }
   add_enable_ops(ops);
   auto self = shared_from_this();
@@ -231,8 +230,7 @@ void Runner::Impl::wait_signal() {
     if (!s || ec) return;
     const std::string name = sig == SIGINT ? "SIGINT (Ctrl-C)" : "SIGTERM";
     if (s->m_.stopping()) {
-      s->rec_.event("user", Severity::warning,
-                    name + " while stopping: the table stop continues");
+      s->rec_.event("user", Severity::warning, name + " while stopping: the table stop continues");
     } else {
       s->rec_.event("user", Severity::warning, "interrupted by " + name);
       s->run(s->m_.finish(RunStatus::aborted, "interrupted by " + name));
@@ -272,11 +270,10 @@ void Runner::Impl::stop_table() {
       const double acc = std::max(1e-3, self->plan_.axis_limits(a).max_accel_dps2);
       ramp_s = std::max(ramp_s, std::abs(self->table_.telemetry().axis(a).rate().value) / acc);
     }
-    self->stop_deadline_ =
-        Clock::now() +
-        std::chrono::duration_cast<Clock::duration>(Seconds(ramp_s * 1.5 + 2.0) /
-                                                    self->opt_.speed) +
-        std::chrono::seconds(5);
+    self->stop_deadline_ = Clock::now() +
+                           std::chrono::duration_cast<Clock::duration>(Seconds(ramp_s * 1.5 + 2.0) /
+                                                                       self->opt_.speed) +
+                           std::chrono::seconds(5);
     self->verify_stopped();
   });
 }

@@ -37,7 +37,9 @@ class Runner::Impl : public std::enable_shared_from_this<Runner::Impl> {
 
   store::RunId start(std::function<void(const RunOutcome&)> done);
 
-  void request_abort(const std::string& reason) { run(m_.finish(store::RunStatus::aborted, reason)); }
+  void request_abort(const std::string& reason) {
+    run(m_.finish(store::RunStatus::aborted, reason));
+  }
 
   [[nodiscard]] bool finished() const noexcept { return finished_; }
   [[nodiscard]] store::RunId run_id() const noexcept { return run_id_; }

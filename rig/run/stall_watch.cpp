@@ -12,12 +12,6 @@ namespace {
 constexpr std::chrono::milliseconds kStallConfirm{10};
 constexpr int kStallConfirms = 3;
 
-std::string format_ms(double ms) {
-  char b[32];
-  std::snprintf(b, sizeof b, "%.1f", ms);
-  return b;
-}
-
 }  // namespace
 
 StallWatch::StallWatch(boost::asio::io_context& io, RunRecording& rec, double speed,
@@ -33,7 +27,9 @@ StallWatch::StallWatch(boost::asio::io_context& io, RunRecording& rec, double sp
       stall_timer_(io),
       quiet_timer_(io) {}
 
-StallWatch::~StallWatch() { state_->finished = true; }
+StallWatch::~StallWatch() {
+  state_->finished = true;
+}
 
 void StallWatch::open(Timestamp from) {
   auto& s = *state_;
@@ -42,8 +38,8 @@ void StallWatch::open(Timestamp from) {
   s.tripped = false;
   s.confirms = 0;
   s.from = from;
-  const auto wait = std::max<Clock::duration>(device_to_wall(Seconds(gap_max_), speed_),
-                                              long_stall_min_wall_);
+  const auto wait =
+      std::max<Clock::duration>(device_to_wall(Seconds(gap_max_), speed_), long_stall_min_wall_);
   arm_long(s.from + wait);
 }
 

@@ -16,16 +16,6 @@ using store::SegmentStatus;
 using store::Severity;
 using K = Command::Kind;
 
-namespace {
-
-std::string format_ms(double ms) {
-  char b[32];
-  std::snprintf(b, sizeof b, "%.1f", ms);
-  return b;
-}
-
-}  // namespace
-
 const char* to_string(GapAction a) noexcept {
   switch (a) {
     case GapAction::none:
@@ -58,8 +48,7 @@ std::int64_t StepMachine::samples_for(Seconds s) const {
   return static_cast<std::int64_t>(std::llround(std::max(0.0, s.count()) * rate_hz_));
 }
 
-void StepMachine::event(std::string kind, Severity sev, std::string message,
-                        std::string details) {
+void StepMachine::event(std::string kind, Severity sev, std::string message, std::string details) {
   Command c;
   c.kind = K::event;
   c.event_kind = std::move(kind);
@@ -152,15 +141,14 @@ void StepMachine::do_start_step() {
   g.step_index = static_cast<std::int64_t>(step_index_);
   g.kind = plan::to_string(s.kind);
   if (s.axis != 0) g.axis = s.axis;
-  if (s.kind == StepKind::rate || s.kind == StepKind::position)
-    g.commanded_rate_dps = s.rate.value;
+  if (s.kind == StepKind::rate || s.kind == StepKind::position) g.commanded_rate_dps = s.rate.value;
   if (s.kind == StepKind::rest) g.commanded_rate_dps = 0.0;
   if (s.kind == StepKind::position) g.commanded_position_deg = s.position.value;
   g.input_axis_rate_dps = s.input_axis_rate.value;
   g.label = s.label;
   g.description = plan::describe(s);
-  const std::string what = step_no() + "/" + std::to_string(plan_.steps.size()) + ": " +
-                           g.description;
+  const std::string what =
+      step_no() + "/" + std::to_string(plan_.steps.size()) + ": " + g.description;
   emit(std::move(seg));
   segment_open_ = true;
   event("step", Severity::info, what);
@@ -235,7 +223,9 @@ Commands StepMachine::step_timeout(std::uint64_t generation) {
 /// this run sent (each axis's ticket), never a flag the table showed for an earlier demand.
 bool StepMachine::criterion_met(const TableView& t, SettleCriterion c, int axis) const {
   if (t.poll <= poll_at_command_) return false;
-  auto confirmed = [&](int a) { return a >= 1 && a <= 3 && t.confirmed[static_cast<std::size_t>(a)]; };
+  auto confirmed = [&](int a) {
+    return a >= 1 && a <= 3 && t.confirmed[static_cast<std::size_t>(a)];
+  };
   if (c == SettleCriterion::in_position) return axis != 0 && confirmed(axis);
   if (step().kind == StepKind::rest || axis == 0) {
     for (const int a : axes_)
@@ -428,8 +418,9 @@ GapAction StepMachine::gap_action(std::uint64_t missed) const {
         return GapAction::repeat;
     }
   }
-  const bool timed = running && (phase_ == Phase::hold ||
-                                 (phase_ == Phase::wait && step().wait.until == plan::WaitUntil::time));
+  const bool timed =
+      running && (phase_ == Phase::hold ||
+                  (phase_ == Phase::wait && step().wait.until == plan::WaitUntil::time));
   return timed ? GapAction::continue_ : GapAction::none;
 }
 
@@ -460,8 +451,9 @@ Commands StepMachine::gap(GapAction action, std::uint64_t missed, std::int64_t c
       emit(K::next_step);
       break;
     case GapAction::extend:
-      event("gap", Severity::info,
-            step_no() + ": the dwell is extended by " + format_ms(gap_ms) + " ms (on_gap = extend)");
+      event(
+          "gap", Severity::info,
+          step_no() + ": the dwell is extended by " + format_ms(gap_ms) + " ms (on_gap = extend)");
       break;
     case GapAction::continue_:
       // Device time went on through the gap: the frames produced after the phase began count.
@@ -485,8 +477,9 @@ Commands StepMachine::telemetry(const TableView& t) {
   if (state_ == RunState::running) {
     for (const int a : axes_)
       if (t.faulted[static_cast<std::size_t>(a)]) {
-        do_trip(Cause::table_fault, plan_.interlocks.table_fault,
-                "table axis " + std::to_string(a) + " FAULT " + t.fault[static_cast<std::size_t>(a)]);
+        do_trip(
+            Cause::table_fault, plan_.interlocks.table_fault,
+            "table axis " + std::to_string(a) + " FAULT " + t.fault[static_cast<std::size_t>(a)]);
         return take();
       }
     check_settled(t);
@@ -551,8 +544,8 @@ void StepMachine::do_clear(Cause c) {
 Commands StepMachine::pause_timed_out() {
   if (state_ == RunState::paused)
     do_finish(RunStatus::aborted, "paused for longer than " +
-                                      plan::format_duration(plan_.interlocks.pause_timeout) +
-                                      " (" + il_.held_names() + ")");
+                                      plan::format_duration(plan_.interlocks.pause_timeout) + " (" +
+                                      il_.held_names() + ")");
   return take();
 }
 

@@ -418,8 +418,8 @@ TEST_P(StepMachineInterlock, AbortFinishesTheRunAndPauseRepeatsTheStepWhenItClea
     const auto first_gen = d.m.connected().back().generation;
     d.m.command_done(view(1));
     const auto c = d.m.trip(cause, plan::Reaction::pause, "boom");
-    ASSERT_EQ(kinds(c), (std::vector<K>{K::event, K::cancel_timeout, K::end_segment, K::event,
-                                        K::pause}));
+    ASSERT_EQ(kinds(c),
+              (std::vector<K>{K::event, K::cancel_timeout, K::end_segment, K::event, K::pause}));
     EXPECT_EQ(c[3].event_kind, "pause");
     EXPECT_EQ(c[4].cause, cause);
     EXPECT_DOUBLE_EQ(c[4].timeout.count(), 30.0);
@@ -447,13 +447,13 @@ TEST_P(StepMachineInterlock, AbortFinishesTheRunAndPauseRepeatsTheStepWhenItClea
   }
 }
 
-INSTANTIATE_TEST_SUITE_P(
-    EveryCause, StepMachineInterlock,
-    ::testing::Values(Trip{Cause::table_fault, "table_fault"}, Trip{Cause::link_loss, "link_loss"},
-                      Trip{Cause::gyro_stall, "gyro_stall"},
-                      Trip{Cause::gyro_unplug, "gyro_unplug"},
-                      Trip{Cause::temperature, "temperature"}),
-    [](const ::testing::TestParamInfo<Trip>& p) { return p.param.key; });
+INSTANTIATE_TEST_SUITE_P(EveryCause, StepMachineInterlock,
+                         ::testing::Values(Trip{Cause::table_fault, "table_fault"},
+                                           Trip{Cause::link_loss, "link_loss"},
+                                           Trip{Cause::gyro_stall, "gyro_stall"},
+                                           Trip{Cause::gyro_unplug, "gyro_unplug"},
+                                           Trip{Cause::temperature, "temperature"}),
+                         [](const ::testing::TestParamInfo<Trip>& p) { return p.param.key; });
 
 TEST(StepMachine, APauseWaitsForEveryCauseAndAResumeThatFailsAborts) {
   Drive d(load("[[steps]]\nkind = \"rate\"\nrate_dps = 5.0\ndwell_s = 1\n"));
@@ -486,8 +486,7 @@ TEST(StepMachine, TableFaultInTelemetryTripsAndClearsWhenNoAxisIsFaulted) {
   t.fault[2] = "DRIVE";
   const auto c = d.m.telemetry(t);
   ASSERT_TRUE(find(c, K::pause));
-  EXPECT_EQ(find_event(c, "interlock")->message,
-            "table fault -> pause: table axis 2 FAULT DRIVE");
+  EXPECT_EQ(find_event(c, "interlock")->message, "table fault -> pause: table axis 2 FAULT DRIVE");
   EXPECT_TRUE(d.m.telemetry(t).empty()) << "still faulted";
   EXPECT_EQ(kinds(d.m.telemetry(view(3))), (std::vector<K>{K::event, K::resume}));
 }
@@ -574,7 +573,8 @@ TEST(StepMachine, OnGapExtendAndRepeat) {
     d.samples(50);
     ASSERT_EQ(d.m.gap_action(30), GapAction::repeat);
     const auto c = d.m.gap(GapAction::repeat, 30, 30, d.next);
-    ASSERT_EQ(kinds(c), (std::vector<K>{K::event, K::cancel_timeout, K::end_segment, K::next_step}));
+    ASSERT_EQ(kinds(c),
+              (std::vector<K>{K::event, K::cancel_timeout, K::end_segment, K::next_step}));
     EXPECT_EQ(c[0].event_kind, "repeat");
     EXPECT_EQ(c[2].segment_status, store::SegmentStatus::aborted);
     EXPECT_EQ(d.m.repeats(), 1u);

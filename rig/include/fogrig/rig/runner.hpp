@@ -39,6 +39,10 @@
 ///
 /// Threading: construct, start() and request_abort() on the io_context's thread (or before it
 /// runs). The drivers, sinks and store must outlive the runner.
+///
+/// Inside (rig/run/): the decisions above are the step machine's (step_machine.hpp: events in,
+/// commands out, device time, no Asio); the Runner is the Asio shell that feeds it and carries
+/// out its commands (runner.cpp, runner_devices.cpp; README "Layout" lists the parts).
 #include <boost/asio/io_context.hpp>
 #include <cstdint>
 #include <functional>
