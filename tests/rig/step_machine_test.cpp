@@ -383,6 +383,46 @@ dwell_s = 0.1
   EXPECT_EQ(kinds(got), (std::vector<K>{K::dwell_start})) << "once";
 }
 
+// Ladders and repeats are expanded into rate (and rest) steps: a whole plan driven to its end,
+// each command answered and confirmed at the next poll, gives one complete segment per step
+// with the dwell each step plans, in order.
+TEST(StepMachine, ALadderAndARepeatRunStepByStepToTheEnd) {
+  Drive d(load(R"([[steps]]
+kind = "ladder"
+rates_dps = [5.0, 10.0]
+mirror = true
+dwell_s = 0.2
+[[steps]]
+kind = "repeat"
+count = 2
+steps = [{kind = "rest", dwell_s = 0.1}, {kind = "rate", rate_dps = 2.0, dwell_s = 0.3}]
+)"));
+  ASSERT_EQ(d.p.steps.size(), 8u);
+  std::uint64_t poll = 0;
+  std::vector<std::int64_t> dwells;
+  std::vector<double> rates;
+  Commands c = d.m.connected();
+  while (!find(c, K::finish)) {
+    ASSERT_TRUE(find(c, K::move)) << "step " << d.m.step_index();
+    rates.push_back(*find(c, K::begin_segment)->segment.input_axis_rate_dps);
+    d.m.command_done(view(++poll));
+    ASSERT_TRUE(find(d.m.telemetry(view(++poll, {1, 2})), K::gate));
+    Commands got;
+    const auto before = d.next;
+    const auto start = before + d.samples_until(K::dwell_start, &got) - 1;
+    EXPECT_EQ(find(got, K::dwell_start)->sample, start);
+    ASSERT_GT(d.samples_until(K::dwell_end, &got), 0);
+    dwells.push_back(find(got, K::dwell_end)->sample - start);
+    EXPECT_EQ(find(got, K::end_segment)->segment_status, store::SegmentStatus::complete);
+    c = d.m.start_step();
+  }
+  EXPECT_EQ(find(c, K::finish)->run_status, store::RunStatus::completed);
+  EXPECT_EQ(rates, (std::vector<double>{5, 10, -5, -10, 0, 2, 0, 2}));
+  EXPECT_EQ(dwells, (std::vector<std::int64_t>{20, 20, 20, 20, 10, 30, 10, 30}));
+  EXPECT_EQ(d.m.steps_completed(), 8u);
+  EXPECT_EQ(d.m.last_completed_step(), 7u);
+}
+
 // ---- interlocks -------------------------------------------------------------------------------
 
 struct Trip {
