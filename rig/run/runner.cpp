@@ -12,11 +12,6 @@
 
 namespace fogrig::rig {
 
-namespace asio = boost::asio;
-namespace tt = protocols::turntable;
-using store::RunStatus;
-using store::Severity;
-using Clock = std::chrono::steady_clock;
 using K = Command::Kind;
 
 namespace {

@@ -10,12 +10,6 @@
 
 namespace fogrig::rig {
 
-namespace asio = boost::asio;
-namespace tt = protocols::turntable;
-using store::RunStatus;
-using store::Severity;
-using Clock = std::chrono::steady_clock;
-
 namespace {
 
 std::string hz_text(double hz) {

@@ -28,6 +28,13 @@
 
 namespace fogrig::rig {
 
+// The names the shell's two files (runner.cpp, runner_devices.cpp) use.
+namespace asio = boost::asio;
+namespace tt = protocols::turntable;
+using store::RunStatus;
+using store::Severity;
+using Clock = std::chrono::steady_clock;
+
 class Runner::Impl : public std::enable_shared_from_this<Runner::Impl> {
  public:
   Impl(boost::asio::io_context& io, const plan::Plan& p, drivers::Turntable& table,
@@ -48,7 +55,6 @@ class Runner::Impl : public std::enable_shared_from_this<Runner::Impl> {
 
  private:
   using Op = std::function<void(drivers::Turntable::Done)>;
-  using Clock = std::chrono::steady_clock;
 
   /// A device-time timeout as wall time: divided by the speed, never below 50 ms (units.hpp).
   [[nodiscard]] Clock::duration timeout_wall(Seconds device) const;
