@@ -32,7 +32,11 @@ target_sources(fogrig_rig PRIVATE
   plan/plan_loader.cpp
   plan/timeline.cpp
   store/schema.cpp
-  store/run_store.cpp
+  store/database.cpp
+  store/runs.cpp
+  store/samples.cpp
+  store/export.cpp
+  store/liveness.cpp
   store/run_recorder.cpp
   cli/store_options.cpp
   cli/cmd_plan.cpp

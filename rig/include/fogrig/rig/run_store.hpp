@@ -14,6 +14,11 @@
 /// processes (the monitor, `fogrig show` during a run) open their own RunStore; WAL lets them
 /// read while a run is recorded.
 ///
+/// The implementation is split by responsibility (rig/store/): database.cpp (opening, schema,
+/// migrations), runs.cpp (runs, segments, events, gaps, counters, telemetry, analysis results),
+/// samples.cpp (sample and filter series, envelopes, refilter's writes), export.cpp (CSV),
+/// liveness.cpp (writers' liveness, recover).
+///
 /// Errors: std::system_error with a store_errc (missing file, not a fogrig database, newer
 /// schema, unknown run); SQLite::Exception (a std::runtime_error) for SQLite failures.
 #include <cstdio>
@@ -25,6 +30,7 @@
 #include <string>
 #include <vector>
 
+#include "fogrig/rig/store_liveness.hpp"
 #include "fogrig/rig/store_types.hpp"
 
 namespace SQLite {
@@ -34,25 +40,6 @@ class Database;
 namespace fogrig::rig::store {
 
 class RunRecorder;
-
-/// Whether the process that wrote a run still runs.
-enum class Liveness : std::uint8_t { alive, dead, unknown };
-/// The calling process, as recorded in the runs it creates.
-[[nodiscard]] WriterIdentity current_writer();
-/// Checks /proc on this host: dead when the boot id differs, the pid is gone or a zombie, or the
-/// pid's start time differs (reused); unknown for another host's process.
-[[nodiscard]] Liveness writer_liveness(const WriterIdentity& w);
-
-struct RecoverReport {
-  struct Interrupted {
-    RunId run_id = 0;
-    std::int64_t samples = 0;  ///< committed before the writer died
-    std::string reason;
-  };
-  std::vector<Interrupted> interrupted;  ///< marked `interrupted` now
-  std::vector<RunId> still_running;      ///< their writer is alive: left alone
-  std::vector<RunId> unknown_writer;     ///< written from another host: left alone
-};
 
 /// One file written by export_csv.
 struct ExportedFile {
