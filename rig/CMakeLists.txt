@@ -43,7 +43,8 @@ target_sources(fogrig_rig PRIVATE
   cli/cmd_runs.cpp
   cli/cmd_show.cpp
   cli/cmd_export.cpp
-  cli/cmd_recover.cpp)
+  cli/cmd_recover.cpp
+  cli/cmd_migrate.cpp)
 target_link_libraries(fogrig_rig PRIVATE tomlplusplus::tomlplusplus SQLiteCpp SQLite::SQLite3
                                          nlohmann_json::nlohmann_json)
 

@@ -48,6 +48,7 @@ void add_runs_command(CLI::App& app, Context& ctx);
 void add_show_command(CLI::App& app, Context& ctx);
 void add_export_command(CLI::App& app, Context& ctx);
 void add_recover_command(CLI::App& app, Context& ctx);
+void add_migrate_command(CLI::App& app, Context& ctx);
 void add_segments_command(CLI::App& app, Context& ctx);
 void add_refilter_command(CLI::App& app, Context& ctx);
 void add_run_command(CLI::App& app, Context& ctx);

@@ -97,7 +97,8 @@ void run_plan(RunArgs a, Context& ctx) {
   // Open the database (and find where a resume continues) before anything is started.
   std::unique_ptr<store::RunStore> st;
   try {
-    st = std::make_unique<store::RunStore>(a.db, store::RunStore::Open::create);
+    st = std::make_unique<store::RunStore>(a.db, store::RunStore::Open::create,
+                                           migration_progress(a.db));
   } catch (const std::system_error& e) {
     throw Failure(kExitUsage, store_message(e));
   } catch (const std::runtime_error& e) {

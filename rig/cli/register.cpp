@@ -17,6 +17,7 @@ void register_commands(CLI::App& app, Context& ctx) {
   add_show_command(app, ctx);
   add_export_command(app, ctx);
   add_recover_command(app, ctx);
+  add_migrate_command(app, ctx);
   add_segments_command(app, ctx);
   add_refilter_command(app, ctx);
   add_run_command(app, ctx);

@@ -1,7 +1,11 @@
 #include "cli_util.hpp"
 #include "store_options.hpp"
 
+#include <unistd.h>
+
+#include <chrono>
 #include <cstdio>
+#include <memory>
 
 #include "cli.hpp"
 
@@ -14,10 +18,28 @@ void add_db_option(CLI::App& sub, std::string& path) {
   sub.add_option("--db", path, "Run database (SQLite)")->capture_default_str();
 }
 
+store::MigrationProgress migration_progress(const std::string& path) {
+  if (isatty(STDERR_FILENO) == 0) return {};
+  // One line, redrawn at most 4 times a second: a day at 1 kHz is minutes of counting.
+  auto last = std::make_shared<std::chrono::steady_clock::time_point>();
+  const auto t0 = std::chrono::steady_clock::now();
+  return [path, last, t0](std::int64_t done, std::int64_t total) {
+    const auto now = std::chrono::steady_clock::now();
+    if (done < total && now - *last < std::chrono::milliseconds(250)) return;
+    *last = now;
+    std::fprintf(stderr, "\rmigrating '%s': %3.0f %% (%.1f of %.1f M rows), %.0f s%s", path.c_str(),
+                 total > 0 ? 100.0 * static_cast<double>(done) / total : 100.0,
+                 static_cast<double>(done) / 1e6, static_cast<double>(total) / 1e6,
+                 std::chrono::duration<double>(now - t0).count(), done >= total ? "\n" : "");
+    std::fflush(stderr);
+  };
+}
+
 std::unique_ptr<store::RunStore> open_store(const std::string& path, bool write) {
   try {
     return std::make_unique<store::RunStore>(
-        path, write ? store::RunStore::Open::existing : store::RunStore::Open::read_only);
+        path, write ? store::RunStore::Open::existing : store::RunStore::Open::read_only,
+        write ? migration_progress(path) : store::MigrationProgress{});
   } catch (const std::system_error& e) {
     if (e.code() == store::store_errc::missing_database)
       throw Failure(kExitUsage, "no run database at '" + path +

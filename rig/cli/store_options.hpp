@@ -24,6 +24,10 @@ void add_db_option(CLI::App& sub, std::string& path);
 /// the file.
 std::unique_ptr<rig::store::RunStore> open_store(const std::string& path, bool write = false);
 
+/// Progress of a long migration on stderr when it is a terminal (nothing otherwise); writers'
+/// open_store() uses it.
+rig::store::MigrationProgress migration_progress(const std::string& path);
+
 /// Checks the run exists: a Failure with exit code 2 naming it and the database otherwise.
 void require_run(rig::store::RunStore& store, rig::store::RunId run);
 

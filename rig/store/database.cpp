@@ -54,8 +54,8 @@ std::error_code make_error_code(store_errc e) noexcept {
 
 // ---- opening, schema -------------------------------------------------------------------------
 
-RunStore::RunStore(const std::string& path, Open mode) : path_(path) {
-  open(mode);
+RunStore::RunStore(const std::string& path, Open mode, MigrationProgress progress) : path_(path) {
+  open(mode, progress);
 }
 
 RunStore::~RunStore() {
@@ -74,7 +74,7 @@ void RunStore::close_reader() noexcept {
   db_.reset();
 }
 
-void RunStore::open(Open mode) {
+void RunStore::open(Open mode, const MigrationProgress& progress) {
   // SQLite's memory statistics take a global mutex on every allocation; fogrig never reads
   // them. Only possible before SQLite initialises; if something else did first, nothing changes.
   static std::once_flag memstatus_off;
@@ -104,8 +104,8 @@ void RunStore::open(Open mode) {
     try {
       db_ = std::make_unique<SQLite::Database>(path_, flags, 5000);
     } catch (const SQLite::Exception&) {
-      db_ = std::make_unique<SQLite::Database>(
-          path_, SQLite::OPEN_NOMUTEX | SQLite::OPEN_READONLY, 5000);
+      db_ = std::make_unique<SQLite::Database>(path_, SQLite::OPEN_NOMUTEX | SQLite::OPEN_READONLY,
+                                               5000);
     }
     db_->exec("PRAGMA query_only = 1");
   } else {
@@ -149,10 +149,10 @@ void RunStore::open(Open mode) {
   // appends, so a bigger cache buys nothing and costs its first touch: a fresh 32 MiB cache was
   // 8 192 page faults, ~0.15 s of the writer's time per run on a VM (BENCHMARKS.md, ingest).
   db_->exec("PRAGMA cache_size = -8192");
-  migrate();
+  migrate(progress);
 }
 
-void RunStore::migrate() {
+void RunStore::migrate(const MigrationProgress& progress) {
   const auto all = detail::migrations();
   // Up to date (the usual case): no write lock at all.
   if (db_->execAndGet("PRAGMA user_version").getInt() >= all.back().version) {
@@ -166,6 +166,7 @@ void RunStore::migrate() {
       const int version = db_->execAndGet("PRAGMA user_version").getInt();
       if (version < m.version) {
         db_->exec(m.sql);
+        if (m.fill) m.fill(*db_, progress);
         db_->exec("PRAGMA user_version = " + std::to_string(m.version));
         db_->exec("PRAGMA application_id = " + std::to_string(kApplicationId));
       }

@@ -576,11 +576,35 @@ void RunRecorder::write_batch(Batch& b, Statements& prepared) {
     ins.insert(
         std::span<const Sample>(b.samples),
         [](detail::RowBinder& st, int i, const Sample& s) { detail::bind_sample(st, i, s); });
-    SQLite::Statement up(
-        db, "UPDATE runs SET sample_count = sample_count + ?, last_t_ns = ? WHERE run_id = ?");
+    // The kept counts (schema 3) of these rows, in their transaction: `fogrig show` reads them
+    // instead of counting (docs/schema.md, "Kept counts"); min/max as the rows' would give.
+    std::int64_t t0 = b.samples.front().t_ns, t1 = t0;
+    std::int64_t d0 = b.samples.front().device_t_ns, d1 = d0;
+    std::int64_t invalid = 0, suspect = 0;
+    for (const Sample& s : b.samples) {
+      t0 = std::min(t0, s.t_ns);
+      t1 = std::max(t1, s.t_ns);
+      d0 = std::min(d0, s.device_t_ns);
+      d1 = std::max(d1, s.device_t_ns);
+      invalid += (s.status & 4) == 0 ? 1 : 0;
+      suspect += s.suspect ? 1 : 0;
+    }
+    SQLite::Statement up(db,
+                         "UPDATE runs SET sample_count = sample_count + ?1, "
+                         "first_t_ns = min(coalesce(first_t_ns, ?2), ?2), "
+                         "last_t_ns = max(coalesce(last_t_ns, ?3), ?3), "
+                         "first_device_t_ns = min(coalesce(first_device_t_ns, ?4), ?4), "
+                         "last_device_t_ns = max(coalesce(last_device_t_ns, ?5), ?5), "
+                         "invalid_count = invalid_count + ?6, suspect_count = suspect_count + ?7 "
+                         "WHERE run_id = ?8");
     up.bind(1, static_cast<std::int64_t>(b.samples.size()));
-    up.bind(2, static_cast<std::int64_t>(b.samples.back().t_ns));
-    up.bind(3, static_cast<std::int64_t>(run_));
+    up.bind(2, t0);
+    up.bind(3, t1);
+    up.bind(4, d0);
+    up.bind(5, d1);
+    up.bind(6, invalid);
+    up.bind(7, suspect);
+    up.bind(8, static_cast<std::int64_t>(run_));
     up.exec();
   }
   if (!b.filtered.empty()) {
@@ -604,6 +628,19 @@ void RunRecorder::write_batch(Batch& b, Statements& prepared) {
                [this](detail::RowBinder& st, int i, const FilteredRow& r) {
                  detail::bind_filtered(st, i, filter_labels_[r.filter], r.v);
                });
+    std::vector<std::int64_t> per_filter(filter_labels_.size(), 0);
+    for (const auto& r : b.filtered) ++per_filter[r.filter];
+    SQLite::Statement up(db,
+                         "UPDATE run_filters SET value_count = value_count + ? "
+                         "WHERE run_id = ? AND filter = ?");
+    for (std::size_t k = 0; k < per_filter.size(); ++k) {
+      if (per_filter[k] == 0) continue;
+      up.bind(1, per_filter[k]);
+      up.bind(2, static_cast<std::int64_t>(run_));
+      up.bind(3, filter_labels_[k]);
+      up.exec();
+      up.reset();
+    }
   }
   if (!b.telemetry.empty()) {
     SQLite::Statement q(
@@ -631,6 +668,12 @@ void RunRecorder::write_batch(Batch& b, Statements& prepared) {
       q.exec();
       q.reset();
     }
+    SQLite::Statement up(db,
+                         "UPDATE runs SET telemetry_count = telemetry_count + ? "
+                         "WHERE run_id = ?");
+    up.bind(1, static_cast<std::int64_t>(b.telemetry.size()));
+    up.bind(2, static_cast<std::int64_t>(run_));
+    up.exec();
   }
   if (!b.events.empty() || b.lock_note) {
     SQLite::Statement q(

@@ -247,7 +247,8 @@ void RunStore::finish_run(RunId run, RunStatus status, const std::string& reason
 
 std::vector<RunInfo> RunStore::list_runs() {
   std::lock_guard lk(mutex_);
-  SQLite::Statement q(*db_, "SELECT " + detail::run_columns(version_) + " FROM runs ORDER BY run_id");
+  SQLite::Statement q(*db_,
+                      "SELECT " + detail::run_columns(version_) + " FROM runs ORDER BY run_id");
   std::vector<RunInfo> out;
   while (q.executeStep()) out.push_back(detail::read_run(q));
   return out;
@@ -255,7 +256,8 @@ std::vector<RunInfo> RunStore::list_runs() {
 
 RunInfo RunStore::run(RunId run) {
   std::lock_guard lk(mutex_);
-  SQLite::Statement q(*db_, "SELECT " + detail::run_columns(version_) + " FROM runs WHERE run_id = ?");
+  SQLite::Statement q(*db_,
+                      "SELECT " + detail::run_columns(version_) + " FROM runs WHERE run_id = ?");
   q.bind(1, static_cast<std::int64_t>(run));
   if (!q.executeStep())
     fail(store_errc::unknown_run, "no run " + std::to_string(run) + " in '" + path_ + "'");
@@ -381,10 +383,15 @@ RunCounters RunStore::counters(RunId run) {
     if (q.executeStep() && !q.getColumn(0).isNull()) rate_hz = q.getColumn(0).getDouble();
   }
   {
+    // Schema 3 keeps these counts beside the run (the recorder updates them with the rows);
+    // an older file is counted, row by row.
     SQLite::Statement q(
         *db_,
-        "SELECT count(*), min(t_ns), max(t_ns), min(device_t_ns), max(device_t_ns), "
-        "total(status & 4 = 0), total(suspect) FROM samples WHERE run_id = ?");
+        version_ >= 3
+            ? "SELECT sample_count, first_t_ns, last_t_ns, first_device_t_ns, last_device_t_ns, "
+              "invalid_count, suspect_count FROM runs WHERE run_id = ?"
+            : "SELECT count(*), min(t_ns), max(t_ns), min(device_t_ns), max(device_t_ns), "
+              "total(status & 4 = 0), total(suspect) FROM samples WHERE run_id = ?");
     q.bind(1, id);
     q.executeStep();
     c.samples = q.getColumn(0).getInt64();
@@ -404,13 +411,18 @@ RunCounters RunStore::counters(RunId run) {
     q.executeStep();
     return q.getColumn(0).getInt64();
   };
-  c.telemetry_rows = count("SELECT count(*) FROM table_telemetry WHERE run_id = ?");
+  c.telemetry_rows = count(version_ >= 3 ? "SELECT telemetry_count FROM runs WHERE run_id = ?"
+                                         : "SELECT count(*) FROM table_telemetry WHERE run_id = ?");
   c.segments = count("SELECT count(*) FROM segments WHERE run_id = ?");
   c.segments_complete =
       count("SELECT count(*) FROM segments WHERE run_id = ? AND status = 'complete'");
   {
-    SQLite::Statement q(
-        *db_, "SELECT filter, count(*) FROM filtered_samples WHERE run_id = ? GROUP BY filter");
+    // A filter without values has no entry, as when they were counted.
+    SQLite::Statement q(*db_, version_ >= 3
+                                  ? "SELECT filter, value_count FROM run_filters WHERE run_id = ? "
+                                    "AND value_count > 0"
+                                  : "SELECT filter, count(*) FROM filtered_samples WHERE "
+                                    "run_id = ? GROUP BY filter");
     q.bind(1, id);
     while (q.executeStep()) c.filtered[q.getColumn(0).getString()] = q.getColumn(1).getInt64();
   }
@@ -420,14 +432,16 @@ RunCounters RunStore::counters(RunId run) {
     while (q.executeStep()) c.events[q.getColumn(0).getString()] = q.getColumn(1).getInt64();
   }
   if (version_ >= 2) {
-    SQLite::Statement q(*db_, "SELECT count(*), coalesce(sum(frames_missed), 0) FROM gaps "
-                              "WHERE run_id = ?");
+    SQLite::Statement q(*db_,
+                        "SELECT count(*), coalesce(sum(frames_missed), 0) FROM gaps "
+                        "WHERE run_id = ?");
     q.bind(1, id);
     q.executeStep();
     c.gaps = q.getColumn(0).getInt64();
     c.gap_frames = q.getColumn(1).getInt64();
-    SQLite::Statement r(*db_, "SELECT samples_not_stored, rows_not_stored FROM runs "
-                              "WHERE run_id = ?");
+    SQLite::Statement r(*db_,
+                        "SELECT samples_not_stored, rows_not_stored FROM runs "
+                        "WHERE run_id = ?");
     r.bind(1, id);
     r.executeStep();
     c.samples_not_stored = r.getColumn(0).getInt64();

@@ -193,6 +193,13 @@ void RunStore::add_filtered(RunId run, const FilterInfo& filter,
   f.bind(6, filter.source.empty() ? std::string("refilter") : filter.source);
   f.bind(7, utc_now_iso());
   f.exec();
+  // The kept count (schema 3): every value given becomes a row.
+  SQLite::Statement c(*db_,
+                      "UPDATE run_filters SET value_count = ? WHERE run_id = ? AND filter = ?");
+  c.bind(1, static_cast<std::int64_t>(values.size()));
+  c.bind(2, static_cast<std::int64_t>(run));
+  c.bind(3, filter.filter);
+  c.exec();
   detail::BulkInsert ins(*db_, detail::kFilteredInsert, detail::kFilteredColumns, run);
   ins.insert(values, [&](detail::RowBinder& st, int i, const FilteredValue& v) {
     detail::bind_filtered(st, i, filter.filter, v);

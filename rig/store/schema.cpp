@@ -1,6 +1,14 @@
 #include "schema.hpp"
 
+#include <SQLiteCpp/Statement.h>
+
+#include <algorithm>
 #include <array>
+#include <optional>
+#include <string>
+#include <vector>
+
+#include "store_sql.hpp"
 
 namespace fogrig::rig::store::detail {
 namespace {
@@ -204,7 +212,121 @@ UPDATE segments SET
                  AND g.segment_index = segments.segment_index);
 )sql";
 
-constexpr std::array<Migration, 2> kMigrations{{{1, kV1}, {2, kV2}}};
+// Version 3: counts kept, not counted (issue 20): what `fogrig show` reports about a run's
+// samples, filter values and telemetry is kept beside the run and updated by the recorder (and
+// refilter) in the same transaction as the rows it counts, so it is exact after any crash.
+// fill_kept_counts() computes them for existing runs from their rows (sample_count and
+// last_t_ns too, which counters() used to count), in chunks with progress: a day at 1 kHz
+// with four filters is 432 M rows. Readers of an older file keep counting.
+constexpr const char* kV3 = R"sql(
+ALTER TABLE runs ADD COLUMN first_t_ns INTEGER;
+ALTER TABLE runs ADD COLUMN first_device_t_ns INTEGER;
+ALTER TABLE runs ADD COLUMN last_device_t_ns INTEGER;
+ALTER TABLE runs ADD COLUMN invalid_count INTEGER NOT NULL DEFAULT 0;
+ALTER TABLE runs ADD COLUMN suspect_count INTEGER NOT NULL DEFAULT 0;
+ALTER TABLE runs ADD COLUMN telemetry_count INTEGER NOT NULL DEFAULT 0;
+ALTER TABLE run_filters ADD COLUMN value_count INTEGER NOT NULL DEFAULT 0;
+)sql";
+
+// Rows per counting query: a chunk of the clustered key, so progress moves about once a second.
+constexpr std::int64_t kCountChunk = 1 << 20;
+
+void fill_kept_counts(SQLite::Database& db, const MigrationProgress& progress) {
+  struct Run {
+    std::int64_t id = 0, last_index = -1;
+    std::vector<std::string> filters;
+  };
+  std::vector<Run> runs;
+  {
+    SQLite::Statement q(db,
+                        "SELECT run_id, (SELECT max(sample_index) FROM samples s "
+                        "WHERE s.run_id = runs.run_id) FROM runs ORDER BY run_id");
+    while (q.executeStep())
+      runs.push_back({q.getColumn(0).getInt64(),
+                      q.getColumn(1).isNull() ? -1 : q.getColumn(1).getInt64(),
+                      {}});
+  }
+  std::int64_t total = 0, done = 0;
+  for (auto& r : runs) {
+    SQLite::Statement q(db, "SELECT filter FROM run_filters WHERE run_id = ? ORDER BY filter");
+    q.bind(1, r.id);
+    while (q.executeStep()) r.filters.push_back(q.getColumn(0).getString());
+    total += (r.last_index + 1) * static_cast<std::int64_t>(1 + r.filters.size());
+  }
+  const auto step = [&](std::int64_t rows) {
+    done += rows;
+    if (progress) progress(done, total);
+  };
+  SQLite::Statement samples(
+      db,
+      "SELECT count(*), min(t_ns), max(t_ns), min(device_t_ns), max(device_t_ns), "
+      "total(status & 4 = 0), total(suspect) FROM samples "
+      "WHERE run_id = ? AND sample_index BETWEEN ? AND ?");
+  SQLite::Statement values(db,
+                           "SELECT count(*) FROM filtered_samples WHERE run_id = ? AND "
+                           "filter = ? AND sample_index BETWEEN ? AND ?");
+  for (const auto& r : runs) {
+    std::int64_t n = 0, invalid = 0, suspect = 0;
+    std::optional<std::int64_t> t0, t1, d0, d1;
+    const auto fold = [](std::optional<std::int64_t>& a, const SQLite::Column& c, bool min) {
+      if (c.isNull()) return;
+      const auto v = c.getInt64();
+      a = !a ? v : min ? std::min(*a, v) : std::max(*a, v);
+    };
+    for (std::int64_t a = 0; a <= r.last_index; a += kCountChunk) {
+      samples.reset();
+      samples.bind(1, r.id);
+      samples.bind(2, a);
+      samples.bind(3, a + kCountChunk - 1);
+      samples.executeStep();
+      n += samples.getColumn(0).getInt64();
+      fold(t0, samples.getColumn(1), true);
+      fold(t1, samples.getColumn(2), false);
+      fold(d0, samples.getColumn(3), true);
+      fold(d1, samples.getColumn(4), false);
+      invalid += static_cast<std::int64_t>(samples.getColumn(5).getDouble());
+      suspect += static_cast<std::int64_t>(samples.getColumn(6).getDouble());
+      step(std::min(kCountChunk, r.last_index + 1 - a));
+    }
+    SQLite::Statement up(db,
+                         "UPDATE runs SET sample_count = ?, first_t_ns = ?, last_t_ns = ?, "
+                         "first_device_t_ns = ?, last_device_t_ns = ?, invalid_count = ?, "
+                         "suspect_count = ?, telemetry_count = (SELECT count(*) FROM "
+                         "table_telemetry t WHERE t.run_id = ?8) WHERE run_id = ?8");
+    up.bind(1, n);
+    bind_opt(up, 2, t0);
+    bind_opt(up, 3, t1);
+    bind_opt(up, 4, d0);
+    bind_opt(up, 5, d1);
+    up.bind(6, invalid);
+    up.bind(7, suspect);
+    up.bind(8, r.id);
+    up.exec();
+    for (const auto& f : r.filters) {
+      std::int64_t count = 0;
+      for (std::int64_t a = 0; a <= r.last_index; a += kCountChunk) {
+        values.reset();
+        values.bind(1, r.id);
+        values.bind(2, f);
+        values.bind(3, a);
+        values.bind(4, a + kCountChunk - 1);
+        values.executeStep();
+        count += values.getColumn(0).getInt64();
+        step(std::min(kCountChunk, r.last_index + 1 - a));
+      }
+      SQLite::Statement vc(db,
+                           "UPDATE run_filters SET value_count = ? WHERE run_id = ? AND "
+                           "filter = ?");
+      vc.bind(1, count);
+      vc.bind(2, r.id);
+      vc.bind(3, f);
+      vc.exec();
+    }
+  }
+}
+
+constexpr std::array<Migration, 3> kMigrations{
+    {{1, kV1, nullptr}, {2, kV2, nullptr}, {3, kV3, fill_kept_counts}}};
 
 }  // namespace
 

@@ -17,6 +17,7 @@
 #include <string>
 
 #include "process.hpp"
+#include "schema_downgrade.hpp"
 
 using fogrig::test::bin;
 using fogrig::test::run;
@@ -145,6 +146,35 @@ TEST(CliStore, ShowGivesMetadataCountersSegmentsEvents) {
   ASSERT_EQ(j["segments"].size(), 8u);
   EXPECT_EQ(j["segments"][6]["commanded_rate_dps"], -50.0);
   EXPECT_EQ(j["events"][1]["details"]["missed"], 4);
+}
+
+// A schema-2 file (no kept counts): `show` counts its rows, `fogrig migrate` brings it to the
+// current schema with the counts kept, and `show` then says the same from them.
+TEST(CliStore, MigrateKeepsTheCountsShowReads) {
+  DemoDb d;
+  {
+    SQLite::Database db(d.db, SQLite::OPEN_READWRITE);
+    fogrig::test::downgrade_to_v2(db);
+  }
+  const auto before = run({bin("fogrig"), "show", "1", "--db", d.db, "--json"});
+  ASSERT_EQ(before.exit_code, 0) << before.err;
+  const auto m = run({bin("fogrig"), "migrate", "--db", d.db});
+  ASSERT_EQ(m.exit_code, 0) << m.err;
+  EXPECT_NE(m.out.find("schema 2 -> 3"), std::string::npos) << m.out;
+  SQLite::Database db(d.db, SQLite::OPEN_READONLY);
+  EXPECT_EQ(db.execAndGet("SELECT sample_count FROM runs WHERE run_id = 1").getInt64(), 6120);
+  EXPECT_EQ(db.execAndGet("SELECT suspect_count FROM runs WHERE run_id = 1").getInt64(), 2);
+  EXPECT_GT(db.execAndGet("SELECT telemetry_count FROM runs WHERE run_id = 1").getInt64(), 0);
+  const auto after = run({bin("fogrig"), "show", "1", "--db", d.db, "--json"});
+  ASSERT_EQ(after.exit_code, 0) << after.err;
+  EXPECT_EQ(nlohmann::json::parse(after.out)["counters"],
+            nlohmann::json::parse(before.out)["counters"]);
+  const auto again = run({bin("fogrig"), "migrate", "--db", d.db});
+  EXPECT_EQ(again.exit_code, 0) << again.err;
+  EXPECT_NE(again.out.find("up to date"), std::string::npos) << again.out;
+  const auto missing = run({bin("fogrig"), "migrate", "--db", d.dir.file("none.db")});
+  EXPECT_EQ(missing.exit_code, 2);
+  EXPECT_NE(missing.err.find("none.db"), std::string::npos) << missing.err;
 }
 
 TEST(CliStore, UnknownRunAndMissingDatabaseAreExit2WithAClearMessage) {

@@ -12,6 +12,7 @@
 #include "fogrig/rig/run_recorder.hpp"
 #include "fogrig/rig/run_store.hpp"
 #include "process.hpp"
+#include "schema_downgrade.hpp"
 
 namespace store = fogrig::rig::store;
 using fogrig::test::TempDir;
@@ -72,8 +73,16 @@ store::RunId write_run(store::RunStore& s) {
   return id;
 }
 
-// Turns a schema-2 file into what fogrig 1 wrote (schema 1), with a v1 runner's gap event.
+// Turns a schema-3 file into what the fogrig of schema 2 wrote: no kept counts.
+void downgrade_to_v2(const std::string& path) {
+  SQLite::Database db(path, SQLite::OPEN_READWRITE);
+  fogrig::test::downgrade_to_v2(db);
+  db.exec("PRAGMA wal_checkpoint(TRUNCATE)");
+}
+
+// Turns a schema-3 file into what fogrig 1 wrote (schema 1), with a v1 runner's gap event.
 void downgrade_to_v1(const std::string& path) {
+  downgrade_to_v2(path);
   SQLite::Database db(path, SQLite::OPEN_READWRITE);
   db.exec("DROP TABLE gaps");
   for (const char* c : {"runs DROP COLUMN samples_not_stored", "runs DROP COLUMN rows_not_stored",
@@ -275,6 +284,115 @@ TEST(RunStore, ReadersReadAnOldSchemaAndTheNextWriterMigratesIt) {
   EXPECT_EQ(w.segments(1)[0].dwell_gaps, 1);
   EXPECT_EQ(w.segments(1)[0].dwell_gap_frames, 7);
   EXPECT_EQ(w.integrity_check(), "ok");
+}
+
+// Schema 3: what `show` reports about samples, filter values and telemetry is kept beside the
+// run, equal to what counting the rows gives, and read from there (not counted).
+TEST(RunStore, CountsAreKeptWithTheRowsAndReadWithoutCounting) {
+  TempDir dir;
+  const auto path = dir.file("runs.db");
+  store::RunId id = 0;
+  {
+    store::RunStore s(path);
+    id = s.create_run(new_run());
+    store::RecorderOptions o;
+    o.commit_rows = 64;  // many commits: the counts add up across transactions
+    store::RunRecorder rec(s, id, {"ckf", "dfakf"}, o);
+    for (int i = 0; i < 1000; ++i) {
+      auto x = sample(i);
+      if (i == 500) x.status = 0;  // invalid
+      x.suspect = i < 3;
+      rec.add_sample(x);
+      rec.add_filtered(0, {i, 0.5 * i, 0});
+      if (i % 2 == 0) rec.add_filtered(1, {i, 0.25 * i, 0});
+      if (i % 10 == 0) {
+        store::TableTelemetry t;
+        t.t_ns = x.t_ns;
+        t.sample_index = i;
+        rec.add_telemetry(t);
+      }
+    }
+    rec.finish(store::RunStatus::completed);
+    std::vector<store::FilteredValue> v;
+    for (int i = 0; i < 300; ++i) v.push_back({i, 1.0 * i, 0});
+    s.add_filtered(id, {"late", "ckf", "{}", "refilter", {}}, v);
+  }
+  SQLite::Database db(path, SQLite::OPEN_READWRITE);
+  const auto one = [&](const std::string& sql) { return db.execAndGet(sql).getInt64(); };
+  const std::string r = " WHERE run_id = " + std::to_string(id);
+  EXPECT_EQ(one("SELECT sample_count FROM runs" + r), one("SELECT count(*) FROM samples" + r));
+  EXPECT_EQ(one("SELECT first_t_ns FROM runs" + r), one("SELECT min(t_ns) FROM samples" + r));
+  EXPECT_EQ(one("SELECT last_t_ns FROM runs" + r), one("SELECT max(t_ns) FROM samples" + r));
+  EXPECT_EQ(one("SELECT first_device_t_ns FROM runs" + r),
+            one("SELECT min(device_t_ns) FROM samples" + r));
+  EXPECT_EQ(one("SELECT last_device_t_ns FROM runs" + r),
+            one("SELECT max(device_t_ns) FROM samples" + r));
+  EXPECT_EQ(one("SELECT invalid_count FROM runs" + r), 1);
+  EXPECT_EQ(one("SELECT suspect_count FROM runs" + r), 3);
+  EXPECT_EQ(one("SELECT telemetry_count FROM runs" + r),
+            one("SELECT count(*) FROM table_telemetry" + r));
+  for (const char* f : {"ckf", "dfakf", "late"})
+    EXPECT_EQ(one("SELECT value_count FROM run_filters" + r + " AND filter = '" + f + "'"),
+              one("SELECT count(*) FROM filtered_samples" + r + " AND filter = '" + f + "'"))
+        << f;
+  {
+    store::RunStore reader(path, store::RunStore::Open::read_only);
+    const auto c = reader.counters(id);
+    EXPECT_EQ(c.samples, 1000);
+    EXPECT_EQ(c.invalid, 1);
+    EXPECT_EQ(c.suspect, 3);
+    EXPECT_EQ(c.telemetry_rows, 100);
+    EXPECT_EQ(c.filtered.at("ckf"), 1000);
+    EXPECT_EQ(c.filtered.at("dfakf"), 500);
+    EXPECT_EQ(c.filtered.at("late"), 300);
+    EXPECT_EQ(c.missed_frames, 0);
+  }
+  // The reader takes the kept values as they are: it does not count rows.
+  db.exec("UPDATE runs SET invalid_count = 42, telemetry_count = 7" + r);
+  store::RunStore reader(path, store::RunStore::Open::read_only);
+  EXPECT_EQ(reader.counters(id).invalid, 42);
+  EXPECT_EQ(reader.counters(id).telemetry_rows, 7);
+}
+
+// A schema-2 file is counted by readers, and migrated by a writer (or `fogrig migrate`) to
+// kept counts computed from its rows.
+TEST(RunStore, MigrationToSchema3KeepsTheCountsOfExistingRuns) {
+  TempDir dir;
+  const auto path = dir.file("v2.db");
+  {
+    store::RunStore s(path);
+    write_run(s);
+  }
+  downgrade_to_v2(path);
+  {
+    store::RunStore r(path, store::RunStore::Open::read_only);
+    EXPECT_EQ(r.schema_version(), 2);
+    EXPECT_EQ(r.counters(1).samples, 100);
+  }
+  EXPECT_EQ(exec_int(path, "PRAGMA user_version"), 2);
+  std::vector<std::pair<std::int64_t, std::int64_t>> progress;
+  {
+    store::RunStore w(
+        path, store::RunStore::Open::existing,
+        [&](std::int64_t done, std::int64_t total) { progress.emplace_back(done, total); });
+    EXPECT_EQ(w.schema_version(), store::kSchemaVersion);
+  }
+  // Every row once: 100 samples and 100 values of each of the two filters.
+  ASSERT_FALSE(progress.empty());
+  EXPECT_EQ(progress.back(), std::make_pair(std::int64_t{300}, std::int64_t{300}));
+  for (std::size_t i = 1; i < progress.size(); ++i)
+    EXPECT_GT(progress[i].first, progress[i - 1].first);
+  EXPECT_EQ(exec_int(path, "SELECT sample_count FROM runs WHERE run_id = 1"), 100);
+  EXPECT_EQ(exec_int(path, "SELECT first_t_ns FROM runs WHERE run_id = 1"), sample(0).t_ns);
+  EXPECT_EQ(exec_int(path, "SELECT last_device_t_ns FROM runs WHERE run_id = 1"),
+            sample(99).device_t_ns);
+  EXPECT_EQ(exec_int(path, "SELECT invalid_count FROM runs WHERE run_id = 1"), 0);
+  store::RunStore r(path, store::RunStore::Open::read_only);
+  const auto c = r.counters(1);
+  EXPECT_EQ(c.samples, 100);
+  EXPECT_EQ(*c.first_t_ns, sample(0).t_ns);
+  EXPECT_EQ(*c.last_t_ns, sample(99).t_ns);
+  EXPECT_EQ(c.missed_frames, 0);
 }
 
 TEST(RunStore, RunsRoundTripAndFinish) {

@@ -41,6 +41,9 @@ namespace fogrig::rig::store {
 
 class RunRecorder;
 
+/// Rows read so far of a migration's `total` (docs/schema.md, "Migrations").
+using MigrationProgress = std::function<void(std::int64_t done, std::int64_t total)>;
+
 /// One file written by export_csv.
 struct ExportedFile {
   std::string path;
@@ -55,7 +58,9 @@ class RunStore {
     read_only,  ///< the file must exist and be a fogrig database; nothing written: readers
   };
   /// Opens (and migrates) the database at `path`; ":memory:" gives a private in-memory store.
-  explicit RunStore(const std::string& path, Open mode = Open::create);
+  /// `progress` hears about a migration that reads every row (schema 3's kept counts).
+  explicit RunStore(const std::string& path, Open mode = Open::create,
+                    MigrationProgress progress = {});
   ~RunStore();
   RunStore(const RunStore&) = delete;
   RunStore& operator=(const RunStore&) = delete;
@@ -127,8 +132,8 @@ class RunStore {
 
  private:
   friend class RunRecorder;
-  void open(Open mode);
-  void migrate();
+  void open(Open mode, const MigrationProgress& progress);
+  void migrate(const MigrationProgress& progress);
   void close_reader() noexcept;
   std::string path_;
   bool read_only_ = false;

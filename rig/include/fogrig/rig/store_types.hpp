@@ -15,7 +15,7 @@ namespace fogrig::rig::store {
 using RunId = std::int64_t;
 
 /// Schema version written to PRAGMA user_version (docs/schema.md, "Migrations").
-inline constexpr int kSchemaVersion = 2;
+inline constexpr int kSchemaVersion = 3;
 /// PRAGMA application_id of a fogrig run database ("FRIG").
 inline constexpr std::int32_t kApplicationId = 0x46524947;
 
