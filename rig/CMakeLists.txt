@@ -18,7 +18,7 @@ add_library(fogrig::rig ALIAS fogrig_rig)
 target_include_directories(fogrig_rig PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/include
                                        PRIVATE ${CMAKE_CURRENT_SOURCE_DIR})
 target_link_libraries(fogrig_rig
-  PUBLIC fogrig::driver_api fogrig::protocols fogrig::filters CLI11::CLI11
+  PUBLIC fogrig::driver_api fogrig::protocols fogrig::filters fogrig::devices CLI11::CLI11
   PRIVATE nlohmann_json::nlohmann_json fogrig::warnings)
 
 add_executable(fogrig app/main.cpp)
@@ -28,8 +28,21 @@ set_target_properties(fogrig PROPERTIES RUNTIME_OUTPUT_DIRECTORY ${PROJECT_BINAR
 # plan/ (experiment plans: TOML loading, checks, timeline) and store/ (the SQLite run store).
 target_sources(fogrig_rig PRIVATE
   plan/plan.cpp
-  plan/toml_reader.cpp
   plan/plan_loader.cpp
+  plan/steps/common.cpp
+  plan/steps/registry.cpp
+  plan/steps/rate.cpp
+  plan/steps/position.cpp
+  plan/steps/sine.cpp
+  plan/steps/rest.cpp
+  plan/steps/dwell.cpp
+  plan/steps/wait.cpp
+  plan/steps/ladder.cpp
+  plan/steps/repeat.cpp
+  plan/expand.cpp
+  plan/checks/kinematics.cpp
+  plan/checks/devices.cpp
+  plan/checks/filters.cpp
   plan/timeline.cpp
   store/schema.cpp
   store/database.cpp
@@ -38,8 +51,10 @@ target_sources(fogrig_rig PRIVATE
   store/export.cpp
   store/liveness.cpp
   store/run_recorder.cpp
+  store/logical_run.cpp
   cli/store_options.cpp
   cli/cmd_plan.cpp
+  cli/cmd_devices.cpp
   cli/cmd_runs.cpp
   cli/cmd_show.cpp
   cli/cmd_export.cpp

@@ -18,7 +18,8 @@ std::string ModbusStats::text() const {
   s << "mb_requests=" << requests << " mb_replies=" << replies << " mb_dropped=" << dropped
     << " mb_delayed=" << delayed << " mb_exceptions=" << exceptions << " mb_injected=" << injected
     << " mb_crc_errors=" << crc_errors << " mb_connections=" << connections
-    << " mb_refused=" << refused << " mb_disconnects=" << disconnects;
+    << " mb_refused=" << refused << " mb_disconnects=" << disconnects
+    << " mb_framing_errors=" << framing_errors << " mb_idle_closed=" << idle_closed;
   return s.str();
 }
 
@@ -85,7 +86,7 @@ std::optional<mb::Exception> ModbusSlave::check(const mb::Request& r) {
         if (!loc || loc->reg->access != tt::Access::read_write)
           return mb::Exception::illegal_data_address;
       }
-      // A 32-bit value is written whole, in one FC16 (PROTOCOLS.md §2): no half writes.
+      // A 32-bit value is written whole, in one FC16 (docs/protocols.md §2): no half writes.
       const auto first = tt::locate(tt::Table::holding, r.address);
       const auto last =
           tt::locate(tt::Table::holding, static_cast<std::uint16_t>(r.address + r.count - 1));
@@ -138,6 +139,11 @@ ModbusSlave::Result ModbusSlave::process(std::span<const std::uint8_t> pdu,
         break;
       case mb::Function::write_single_register:
       case mb::Function::write_multiple_registers:
+        if (!t.accepts_write(req.address, req.values)) {  // a NaN or negative limit, say
+          res.exception = static_cast<std::uint8_t>(mb::Exception::illegal_data_value);
+          ++stats_.exceptions;
+          return res;
+        }
         t.write_holding(req.address, req.values, now);
         break;
     }

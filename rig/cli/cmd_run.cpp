@@ -14,6 +14,7 @@
 
 #include "cli.hpp"
 #include "context.hpp"
+#include "fogrig/drivers/input_checks.hpp"
 #include "fogrig/rig/monitor.hpp"
 #include "fogrig/rig/plan_loader.hpp"
 #include "fogrig/rig/plan_timeline.hpp"
@@ -63,20 +64,6 @@ plan::Plan load_checked(const RunArgs& a) {
   return std::move(*r.plan);
 }
 
-drivers::TurntableEndpoint table_endpoint(const plan::TableLink& t) {
-  drivers::TurntableEndpoint e;
-  if (t.transport == plan::TableTransport::tcp) {
-    e = drivers::TurntableEndpoint::tcp(t.host, t.port);
-  } else {
-    e = drivers::TurntableEndpoint::rtu(t.device);
-    e.baud = t.baud;
-    e.parity = t.parity;
-    e.stop_bits = t.stop_bits;
-  }
-  e.unit_id = t.unit_id;
-  return e;
-}
-
 drivers::TurntableOptions table_options(const plan::TableLink& t) {
   drivers::TurntableOptions o;
   o.word_order = t.word_order;
@@ -93,6 +80,31 @@ void run_plan(RunArgs a, Context& ctx) {
   if (!(a.speed > 0.0) || !std::isfinite(a.speed)) throw Failure(kExitUsage, "--speed must be > 0");
   if (a.mock && (!a.table_tcp.empty() || !a.gyro_port.empty()))
     throw Failure(kExitUsage, "--mock starts its own bench: drop --table / --gyro");
+  if (!a.mock_config.empty()) {  // fogrig-mock reads it; refused here before anything starts
+    try {
+      ::close(input::open_regular(a.mock_config, input::kMaxTomlBytes));
+    } catch (const input::DocumentError& e) {
+      throw Failure(kExitUsage, std::string("--mock-config: ") + e.what());
+    }
+  }
+
+  // The live monitor (`--monitor [ADDR]`) binds first: a malformed, busy or unusable address is
+  // refused before the database is created or the mock started, and before anything moves. It
+  // is fed on this io_context (a LiveSink) but serves the web clients from its own thread and
+  // workers, so no client can delay acquisition (its limits: docs/monitor.md, "Limits"); it
+  // accepts once started, below.
+  boost::asio::io_context io;
+  std::unique_ptr<rig::Monitor> monitor;
+  if (a.monitor) {
+    rig::MonitorOptions mo;
+    mo.listen = *a.monitor;
+    mo.db_path = a.db;
+    try {
+      monitor = std::make_unique<rig::Monitor>(io, mo);
+    } catch (const std::exception& e) {
+      throw Failure(kExitUsage, "--monitor " + *a.monitor + ": " + e.what());
+    }
+  }
 
   // Open the database (and find where a resume continues) before anything is started.
   std::unique_ptr<store::RunStore> st;
@@ -157,9 +169,8 @@ void run_plan(RunArgs a, Context& ctx) {
   }
   if (bad_devices) throw Failure(kExitUsage, "the devices do not fit the plan: nothing was moved");
 
-  boost::asio::io_context io;
   auto table =
-      ctx.make_turntable(io, table_endpoint(p.devices.table), table_options(p.devices.table));
+      ctx.make_turntable(io, rig::table_endpoint(p.devices.table), table_options(p.devices.table));
   drivers::GyroEndpoint ge;
   ge.port = p.devices.gyro.port;
   ge.baud = p.devices.gyro.baud;
@@ -167,26 +178,19 @@ void run_plan(RunArgs a, Context& ctx) {
   go.link = p.devices.gyro.link;
   go.configure = p.devices.gyro.configure;
   go.stall_timeout = p.devices.gyro.stall_timeout;
-  go.speed = a.speed;  // the stall timeout is device time: wall = timeout / speed (>= 50 ms)
+  // The frames must come at the plan's rate_hz (a delta-angle stream is scaled by it, dwells
+  // count samples at it): measured at connect, the run refused before anything moves when not.
+  go.rate_check = drivers::GyroOptions::RateCheck::refuse;
+  // Device time: rates measured are divided by it, the stall timeout is wall = timeout / speed
+  // (>= 50 ms), and a stall's lost frames are counted at rate x speed.
+  go.device_speed = a.speed;
   auto gyro = ctx.make_gyroscope(io, ge, go);
 
   const bool tty = ::isatty(STDOUT_FILENO) == 1;
   rig::ProgressSink progress(stdout, tty && !a.quiet);
   ro.sinks.push_back(&progress);
 
-  // The live monitor (`--monitor [ADDR]`): a LiveSink on this io_context, so the web clients
-  // are served between acquisition handlers and never from another thread. It binds before the
-  // run starts: a busy or bad address is refused before anything moves.
-  std::unique_ptr<rig::Monitor> monitor;
-  if (a.monitor) {
-    rig::MonitorOptions mo;
-    mo.listen = *a.monitor;
-    mo.db_path = a.db;
-    try {
-      monitor = std::make_unique<rig::Monitor>(io, mo);
-    } catch (const std::exception& e) {
-      throw Failure(kExitUsage, "--monitor " + *a.monitor + ": " + e.what());
-    }
+  if (monitor) {
     monitor->start();
     std::printf("monitor: %s\n", monitor->url().c_str());
     std::fflush(stdout);
@@ -198,8 +202,19 @@ void run_plan(RunArgs a, Context& ctx) {
   {
     rig::Runner runner(io, p, *table, *gyro, *st, ro);
     // The progress sink prints "run ID: plan ..." as soon as the run exists.
-    std::printf("database %s, plan %s, expected %s\n", a.db.c_str(), a.file.c_str(),
-                plan::format_duration(tl.total).c_str());
+    // Device time (the experiment's); wall time differs only with --speed.
+    const auto expected = tl.remaining(ro.first_step, Seconds{0.0});
+    std::string steps;
+    if (ro.first_step > 0)
+      steps = " (steps " + std::to_string(ro.first_step + 1) + "-" +
+              std::to_string(p.steps.size()) + " of " + std::to_string(p.steps.size()) + ")";
+    std::string wall;
+    if (a.speed != 1.0)
+      wall = ", ~" + plan::format_duration(expected / a.speed) + " wall time at x" +
+             plan::format_number(a.speed);
+    std::printf("database %s, plan %s, expected %s of device time%s%s\n", a.db.c_str(),
+                a.file.c_str(), plan::format_duration(expected).c_str(), steps.c_str(),
+                wall.c_str());
     outcome = runner.run();
     if (monitor) monitor->stop();
   }
@@ -254,15 +269,17 @@ void add_run_command(CLI::App& app, Context& ctx) {
   sub->add_flag("--mock", a->mock,
                 "Start fogrig-mock (next to fogrig) and run against it; it is stopped at the end");
   sub->add_option("--speed", a->speed,
-                  "Device speed: fogrig-mock's simulated-time factor (passed to it with --mock)")
+                  "Device speed: fogrig-mock's simulated-time factor (passed to it with --mock; "
+                  "0.001 .. 100000, as fogrig-mock takes it)")
+      ->check(number_in(1e-3, 1e5))
       ->capture_default_str();
   sub->add_option("--campaign", a->campaign, "Campaign name (default: the plan's)");
   sub->add_option("--monitor", a->monitor, "Serve the live monitor on ADDR (HOST:PORT)")
       ->expected(0, 1)
       ->default_str(kDefaultMonitorAddr);
-  sub->add_option("--resume", a->resume,
-                  "Continue aborted run RUN from the step after its last completed one (a new "
-                  "run linked to it by resume_of)");
+  add_run_option(*sub, "--resume", a->resume,
+                 "Continue aborted run RUN from the step after its last completed one (a new "
+                 "run linked to it by resume_of)");
   sub->add_option("--table", a->table_tcp, "Table at HOST:PORT (Modbus TCP) instead of the plan's");
   sub->add_option("--gyro", a->gyro_port, "Gyro serial port / pty instead of the plan's");
   sub->add_option("--mock-config", a->mock_config, "With --mock: fogrig-mock --config FILE");

@@ -56,6 +56,12 @@ std::string json_escape(const std::string& s) {
   return o;
 }
 
+std::string hz_text(double hz) {
+  char b[32];
+  std::snprintf(b, sizeof b, "%g Hz", hz);
+  return b;
+}
+
 std::int64_t samples_for(Seconds s, double rate_hz) {
   return static_cast<std::int64_t>(std::llround(std::max(0.0, s.count()) * rate_hz));
 }
@@ -121,14 +127,15 @@ class Runner::Impl : public std::enable_shared_from_this<Runner::Impl> {
     info.gyro_rate_hz = rate_hz_;
     info.speed = opt_.speed;
     info.step_count = plan_.steps.size();
-    info.expected_duration_s = timeline_.total.count();
+    // A resumption runs the remaining steps only (from rest: the step's start is close enough).
+    info.expected_duration_s = timeline_.remaining(opt_.first_step, Seconds{0.0}).count();
     for (auto* s : opt_.sinks) s->on_run_started(info);
 
     std::string msg = "run " + std::to_string(run_id_) + " of plan '" + plan_.name + "' started";
     if (opt_.resume_of)
       msg += ", resuming run " + std::to_string(*opt_.resume_of) + " at step " +
              std::to_string(opt_.first_step + 1);
-    if (opt_.speed != 1.0) msg += ", device speed x" + std::to_string(opt_.speed);
+    if (opt_.speed != 1.0) msg += ", device speed x" + plan::format_number(opt_.speed);
     event("start", Severity::info, msg);
 
     std::weak_ptr<Impl> w = weak_from_this();
@@ -209,6 +216,8 @@ class Runner::Impl : public std::enable_shared_from_this<Runner::Impl> {
       if (sev != Severity::info && deferred_events_.size() < 1000) deferred_events_.push_back(e);
     }
     LiveEvent le{static_cast<double>(e.t_ns) * 1e-9, kind, store::to_string(sev), message};
+    if (first_device_t_ns_)
+      le.device_t_s = static_cast<double>(last_device_t_ns_ - *first_device_t_ns_) * 1e-9;
     for (auto* s : opt_.sinks) s->on_event(le);
   }
 
@@ -232,14 +241,22 @@ class Runner::Impl : public std::enable_shared_from_this<Runner::Impl> {
     std::vector<Op> ops;
     ops.push_back([this](auto d) {
       stage_ = "gyro " + plan_.devices.gyro.port;
-      gyro_.async_configure(std::move(d));
+      gyro_.async_configure([this, d = std::move(d)](std::error_code ec) {
+        // The driver timed the first frames (docs/drivers.md, "Checking the data rate"): say
+        // both rates. Nothing has been recorded or moved yet.
+        const auto& m = gyro_.counters().rate;
+        if (ec == errc::rate_mismatch)
+          stage_ += " (it sends frames at " + m.describe() + ", the plan's rate_hz is " +
+                    hz_text(rate_hz_) + ": fix rate_hz, or set the device's rate)";
+        else if (ec == errc::timeout && !m.measured())
+          stage_ += " (too few frames to measure its data rate: is it sending?)";
+        d(ec);
+      });
     });
     ops.push_back([this](auto d) {
       event("connect", Severity::info, "gyro configured; connecting to the table");
       const auto& t = plan_.devices.table;
-      stage_ = t.transport == plan::TableTransport::tcp
-                   ? "table tcp://" + t.host + ":" + std::to_string(t.port)
-                   : "table rtu:" + t.device;
+      stage_ = "table " + table_endpoint(t).describe();
       table_.async_configure(std::move(d));
     });
     ops.push_back([this](auto d) {
@@ -334,12 +351,17 @@ class Runner::Impl : public std::enable_shared_from_this<Runner::Impl> {
 
     const auto gen = step_generation_;
     auto self = shared_from_this();
-    auto after_command = [self, gen](std::error_code ec) {
-      if (self->stopping() || gen != self->step_generation_ || self->state_ != State::running)
-        return;
+    const auto hint = issue_hint(s);
+    auto after_command = [self, gen, hint](std::error_code ec) {
+      const bool cancelled =
+          self->stopping() || gen != self->step_generation_ || self->state_ != State::running;
+      // Not acknowledged: the filters have the hint all the same, so it is recorded as given.
+      if (cancelled || ec) self->acknowledge_hint(hint, /*acknowledged=*/false);
+      if (cancelled) return;
       if (ec)
         return self->finish(RunStatus::aborted, "step " + std::to_string(self->step_index_ + 1) +
                                                     ": command failed: " + ec.message());
+      self->acknowledge_hint(hint);
       self->commanded_dps_ = self->step().input_axis_rate.value;
       self->poll_at_command_ = self->table_.telemetry().poll;
       self->start_settle();
@@ -423,22 +445,24 @@ class Runner::Impl : public std::enable_shared_from_this<Runner::Impl> {
     });
   }
 
-  /// True when the telemetry shows the step's criterion, from a poll after the command.
+  /// True when the telemetry shows the step's criterion, from a poll after the command, for the
+  /// command this run sent: each axis's ticket (drivers::confirms: a controller update after
+  /// the GO, RATE at the demand / the position at the target), never a flag the table showed
+  /// for an earlier demand (another client's, or the one before a GO the table never saw).
   [[nodiscard]] bool criterion_met(const drivers::TableTelemetry& t, const plan::Step& s,
                                    SettleCriterion c, int axis) const {
     if (t.poll <= poll_at_command_) return false;
-    const double tol = plan_.devices.table.at_rate_tolerance_dps;
-    auto at_rate = [&](int a, double target) {
-      const auto& ax = t.axis(a);
-      return ax.at_rate() && std::abs(ax.rate().value - target) <= 2.0 * tol + 1e-6;
+    auto confirmed = [&](int a) {
+      const auto ticket = table_.last_command(a);
+      return ticket && drivers::confirms(*ticket, t.axis(a));
     };
-    if (c == SettleCriterion::in_position) return axis != 0 && t.axis(axis).in_position();
+    if (c == SettleCriterion::in_position) return axis != 0 && confirmed(axis);
     if (s.kind == StepKind::rest || axis == 0) {
       for (const int a : axes_)
-        if (!at_rate(a, 0.0)) return false;
+        if (!confirmed(a)) return false;
       return true;
     }
-    return at_rate(axis, s.kind == StepKind::rate ? s.rate.value : 0.0);
+    return confirmed(axis);
   }
 
   void check_settled(const drivers::TableTelemetry& t) {
@@ -447,12 +471,106 @@ class Runner::Impl : public std::enable_shared_from_this<Runner::Impl> {
     const auto& s = step();
     if (step_phase_ == StepPhase::settle && criterion_met(t, s, s.settle.criterion, s.axis)) {
       step_timer_.cancel();
+      if (s.settle.criterion == SettleCriterion::at_rate) confirm_hint();
       begin_hold(s.settle.hold);
     } else if (step_phase_ == StepPhase::wait && s.wait.until == plan::WaitUntil::at_rate &&
                criterion_met(t, s, SettleCriterion::at_rate, s.axis)) {
       step_timer_.cancel();
+      confirm_hint();
       end_step(store::SegmentStatus::complete);
     }
+  }
+
+  // ---- command hints (ALGORITHMS.md §13, docs/plans.md "Command hints") ------------------------
+  //
+  // A rate or rest step that changes the input-axis rate is a hint for the filters that take
+  // them (cskf): given when the command is sent (position `from`), and again when the table has
+  // acknowledged it, with the interval [from, acknowledged] in which the table got the GO. The
+  // AT_RATE that settles the step confirms the end. Positions are device time, estimated like
+  // the backlog gate (min latency), on the sample index. Each acknowledged hint and confirmation
+  // is also an event (kind "hint"), from which `fogrig refilter` gives offline filters the same.
+
+  struct IssuedHint {
+    bool valid = false;
+    double from = 0.0;  // sample position when the command was sent
+    // The newest recorded sample `from` was extrapolated from: with it `fogrig refilter` puts the
+    // hint where the live filter had it when frames were missing (a stall extrapolates past them).
+    std::int64_t base = 0;
+    double delta_dps = 0.0, accel_dps2 = 0.0;
+    int axis = 0;
+  };
+
+  /// The device time now as a position on the sample index (the newest sample's index plus the
+  /// device time since it), or nullopt before the first sample.
+  [[nodiscard]] std::optional<double> sample_position_now() const {
+    if (!have_latency_ || next_index_ == 0) return std::nullopt;
+    const double device_now = (steady_s(Clock::now()) - latency_min_s_) * opt_.speed;
+    return static_cast<double>(next_index_ - 1) + (device_now - last_device_s_) * rate_hz_;
+  }
+
+  /// The hint of a step about to be commanded (rate steps on the input axis, rests), given to
+  /// the pipeline at once; invalid for other steps or when the input-axis rate does not change.
+  /// A dwell or wait commands nothing: a wait until AT_RATE still confirms the hint before it.
+  IssuedHint issue_hint(const plan::Step& s) {
+    IssuedHint h;
+    if (s.kind == StepKind::dwell || s.kind == StepKind::wait) return h;
+    hint_confirmable_ = false;
+    const int in_axis = plan_.mounting.input_axis;
+    if (!(s.kind == StepKind::rest || (s.kind == StepKind::rate && s.axis == in_axis))) return h;
+    const auto pos = sample_position_now();
+    if (!pos) return h;
+    // The change from what the table does now (after a pause or at the start it is at rest,
+    // whatever the plan's previous step commanded).
+    const auto& tel = table_.telemetry();
+    const double now_dps = tel.poll > 0 ? tel.axis(in_axis).rate().value : 0.0;
+    const double dw = plan_.mounting.polarity * (s.input_axis_rate.value - now_dps);
+    if (!(std::abs(dw) > plan_.devices.table.at_rate_tolerance_dps)) return h;
+    h = {true, *pos, static_cast<std::int64_t>(next_index_) - 1, dw, s.accel.value, in_axis};
+    pipeline_.hint({h.from, 0.0, h.delta_dps, h.accel_dps2});
+    return h;
+  }
+
+  /// The command of `h` was acknowledged: the window now spans the interval it was given in.
+  /// Not acknowledged (the step was cancelled or its command failed): the filters keep the hint
+  /// as given, which the event records too, so that refilter gives offline filters the same.
+  void acknowledge_hint(const IssuedHint& h, bool acknowledged = true) {
+    if (!h.valid) return;
+    const double to = acknowledged ? sample_position_now().value_or(h.from) : h.from;
+    const double spread = std::max(0.0, to - h.from);
+    if (acknowledged) {
+      pipeline_.hint({h.from, spread, h.delta_dps, h.accel_dps2});
+      hint_confirmable_ = true;
+    }
+    char msg[200];
+    std::snprintf(msg, sizeof msg,
+                  "command hint: input-axis rate %+.6g deg/s at %.6g deg/s^2 (axis %d), given "
+                  "in samples %.2f .. %.2f%s",
+                  h.delta_dps, h.accel_dps2, h.axis, h.from, h.from + spread,
+                  acknowledged ? "" : " (the command was not acknowledged)");
+    char details[320];
+    std::snprintf(details, sizeof details,
+                  "{\"type\":\"command\",\"sample\":%.17g,\"spread_samples\":%.17g,"
+                  "\"delta_dps\":%.17g,\"accel_dps2\":%.17g,\"axis\":%d,\"base_sample\":%lld,"
+                  "\"acknowledged\":%s}",
+                  h.from, spread, h.delta_dps, h.accel_dps2, h.axis,
+                  static_cast<long long>(h.base), acknowledged ? "true" : "false");
+    event("hint", Severity::info, msg, details);
+  }
+
+  /// AT_RATE settled the step whose command was hinted.
+  void confirm_hint() {
+    if (!hint_confirmable_) return;
+    hint_confirmable_ = false;
+    const auto pos = sample_position_now();
+    if (!pos) return;
+    pipeline_.at_rate(*pos);
+    char msg[120];
+    std::snprintf(msg, sizeof msg, "command hint: AT_RATE confirmed at sample %.2f", *pos);
+    char details[160];
+    std::snprintf(details, sizeof details,
+                  "{\"type\":\"at_rate\",\"sample\":%.17g,\"base_sample\":%lld}", *pos,
+                  static_cast<long long>(next_index_) - 1);
+    event("hint", Severity::info, msg, details);
   }
 
   // ---- gyro backlog ---------------------------------------------------------------------------
@@ -589,7 +707,7 @@ class Runner::Impl : public std::enable_shared_from_this<Runner::Impl> {
         gate_now();
         temp_hold_left_ = samples_for(s.wait.hold, rate_hz_);
         arm_step_timeout(s.wait.timeout,
-                         "temperature " + std::to_string(s.wait.temperature_c) +
+                         "temperature " + plan::format_number(s.wait.temperature_c) +
                              " degC not reached within " + plan::format_duration(s.wait.timeout),
                          !s.wait.continue_on_timeout);
         return;
@@ -663,6 +781,8 @@ class Runner::Impl : public std::enable_shared_from_this<Runner::Impl> {
     s.sample_index = next_index_;
     s.t_ns = ns_of(r.host_arrival());
     s.device_t_ns = static_cast<std::int64_t>(std::llround(r.device_time.count() * 1e9));
+    if (!first_device_t_ns_) first_device_t_ns_ = s.device_t_ns;
+    last_device_t_ns_ = s.device_t_ns;
     s.device_seq = r.frame.sequence;
     s.status = r.frame.status;
     s.suspect = r.frame.suspect;
@@ -697,7 +817,8 @@ class Runner::Impl : public std::enable_shared_from_this<Runner::Impl> {
                   s.rate_dps,
                   s.temperature_c,
                   r.valid(),
-                  commanded_dps_};
+                  commanded_dps_,
+                  static_cast<double>(s.device_t_ns - *first_device_t_ns_) * 1e-9};
     for (auto* k : opt_.sinks) k->on_sample(ls);
 
     // Interlocks on the sample itself, and what a pause waits for.
@@ -706,8 +827,9 @@ class Runner::Impl : public std::enable_shared_from_this<Runner::Impl> {
     const bool temp_bad = range && std::isfinite(T) && (T < range->first || T > range->second);
     if (temp_bad && !stopping()) {
       trip(Cause::temperature, plan_.interlocks.temperature,
-           "gyro temperature " + std::to_string(T) + " degC outside [" +
-               std::to_string(range->first) + ", " + std::to_string(range->second) + "] degC");
+           "gyro temperature " + plan::format_number(T) + " degC outside [" +
+               plan::format_number(range->first) + ", " + plan::format_number(range->second) +
+               "] degC");
     }
     if (state_ == State::paused) {
       clear(Cause::gyro_stall);
@@ -1195,7 +1317,7 @@ class Runner::Impl : public std::enable_shared_from_this<Runner::Impl> {
       if (!s || ec || s->state_ != State::paused) return;
       std::string causes;
       for (const auto pc : s->pause_causes_)
-        causes += (causes.empty() ? "" : ", ") + std::string(cause_name(pc));
+        causes.append(causes.empty() ? "" : ", ").append(cause_name(pc));
       s->finish(RunStatus::aborted, "paused for longer than " +
                                         plan::format_duration(s->plan_.interlocks.pause_timeout) +
                                         " (" + causes + ")");
@@ -1485,7 +1607,9 @@ class Runner::Impl : public std::enable_shared_from_this<Runner::Impl> {
             p.run_left_s, timeline_.total.count() - timeline_.steps[opt_.first_step].start.count());
     }
     if (state_ == State::done) p.run_left_s = p.step_left_s = 0.0;
-    p.run_elapsed_s = static_cast<double>(next_index_) / rate_hz_;
+    p.run_elapsed_s =  // device time, as the samples' and events' (missed frames count)
+        first_device_t_ns_ ? static_cast<double>(last_device_t_ns_ - *first_device_t_ns_) * 1e-9
+                           : 0.0;
     for (auto* k : opt_.sinks) k->on_progress(p);
   }
 
@@ -1541,6 +1665,9 @@ class Runner::Impl : public std::enable_shared_from_this<Runner::Impl> {
   std::int64_t segment_ = -1;
   bool segment_open_ = false;
   std::int64_t next_index_ = 0;
+  // Device time of the run's first and newest sample (the views' clock).
+  std::optional<std::int64_t> first_device_t_ns_;
+  std::int64_t last_device_t_ns_ = 0;
   std::int64_t step_start_index_ = 0;
   std::int64_t dwell_start_index_ = 0;
   std::int64_t samples_left_ = 0;
@@ -1588,6 +1715,7 @@ class Runner::Impl : public std::enable_shared_from_this<Runner::Impl> {
   std::string stage_;
   bool table_connected_ = false;
   std::vector<store::Event> deferred_events_;
+  bool hint_confirmable_ = false;  // the current step's command hint awaits its AT_RATE
 
   friend class Runner;
 };
@@ -1633,6 +1761,20 @@ bool Runner::finished() const noexcept {
 }
 store::RunId Runner::run_id() const noexcept {
   return impl_->run_id();
+}
+
+drivers::TurntableEndpoint table_endpoint(const plan::TableLink& t) {
+  drivers::TurntableEndpoint e;
+  if (t.transport == plan::TableTransport::tcp) {
+    e = drivers::TurntableEndpoint::tcp(t.host, t.port);
+  } else {
+    e = drivers::TurntableEndpoint::rtu(t.device);
+    e.baud = t.baud;
+    e.parity = t.parity;
+    e.stop_bits = t.stop_bits;
+  }
+  e.unit_id = t.unit_id;
+  return e;
 }
 
 std::size_t resume_step(store::RunStore& store, store::RunId run, const plan::Plan& plan) {

@@ -74,6 +74,19 @@ void RunStore::close_reader() noexcept {
   db_.reset();
 }
 
+void RunStore::set_abort_flag(const std::atomic<bool>* flag) {
+  // SQLite calls the progress handler every N virtual-machine steps of a running statement; a
+  // non-zero return aborts it with SQLITE_INTERRUPT. Unlike sqlite3_interrupt, it also stops
+  // the statements a request starts after the flag went up.
+  std::lock_guard l(mutex_);
+  sqlite3_progress_handler(
+      db_->getHandle(), flag ? 1000 : 0,
+      [](void* f) -> int {
+        return static_cast<const std::atomic<bool>*>(f)->load(std::memory_order_relaxed) ? 1 : 0;
+      },
+      const_cast<std::atomic<bool>*>(flag));
+}
+
 void RunStore::open(Open mode, const MigrationProgress& progress) {
   // SQLite's memory statistics take a global mutex on every allocation; fogrig never reads
   // them. Only possible before SQLite initialises; if something else did first, nothing changes.
@@ -188,7 +201,7 @@ std::string RunStore::integrity_check() {
   std::lock_guard lk(mutex_);
   SQLite::Statement q(*db_, "PRAGMA integrity_check");
   std::string out;
-  while (q.executeStep()) out += (out.empty() ? "" : "\n") + q.getColumn(0).getString();
+  while (q.executeStep()) out.append(out.empty() ? "" : "\n").append(q.getColumn(0).getString());
   return out;
 }
 }  // namespace fogrig::rig::store

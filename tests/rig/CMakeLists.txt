@@ -12,11 +12,19 @@ fogrig_add_tests(fogrig_rig_tests LABEL unit
   LIBS fogrig::rig SQLiteCpp)
 fogrig_add_tests(fogrig_rig_cli_tests LABEL integration TIMEOUT 180
   SOURCES cli_plan_test.cpp cli_store_test.cpp cli_run_analysis_test.cpp cli_bad_input_test.cpp
+          cli_strict_input_test.cpp plan_golden_test.cpp
   LIBS SQLiteCpp nlohmann_json::nlohmann_json
   DEPENDS fogrig fogrig-make-run)
 
 # run/: `fogrig run` end to end against fogrig-mock (accelerated), faults and SIGKILL.
 fogrig_add_tests(fogrig_rig_run_tests LABEL integration TIMEOUT 120
   SOURCES cli_run_test.cpp
+  LIBS fogrig::rig SQLiteCpp nlohmann_json::nlohmann_json
+  DEPENDS fogrig fogrig-mock)
+
+# Issue 16: calibration against truth-configured mocks, logical runs, time bases, end to end
+# (each case records a 3-minute plan at --speed 20).
+fogrig_add_tests(fogrig_rig_calibration_e2e_tests LABEL integration TIMEOUT 300
+  SOURCES cli_calibration_e2e_test.cpp
   LIBS fogrig::rig SQLiteCpp nlohmann_json::nlohmann_json
   DEPENDS fogrig fogrig-mock)

@@ -232,14 +232,18 @@ void write_rate_test(const std::string& path, double sf, double bias_deg_h, doub
 TEST(CliCalibrate, RecoversScaleFactorAndBiasWithinUncertainty) {
   TempDir dir;
   const double sf = 1.000250, bias = 2.0, lat = 47.4;
-  const double earth = 15.041 * std::sin(lat * M_PI / 180.0);
+  const double earth = 15.041067 * std::sin(lat * M_PI / 180.0);  // the rig's one constant
   write_rate_test(dir.file("run1.csv"), sf, bias, earth, 1);
   const auto r = run({bin("fogrig"), "calibrate", dir.file("run1.csv"), "--json", "--latitude",
                       "47.4", "--axis", "up", "--settle", "2.5"});
   ASSERT_EQ(r.exit_code, 0) << r.err;
   const auto j = parse_one_object(r.out);
   EXPECT_NEAR(j["scale_factor"].get<double>(), sf, 3.0 * j["scale_factor_sigma"].get<double>());
-  EXPECT_LT(j["scale_factor_sigma"].get<double>(), 2e-6);
+  // The dwells' noise (0.02 deg/s a sample, 3750 samples a dwell) gives 2.03e-6 through the
+  // two-slope fit over 0, +-5, +-20, +-50, +-100 deg/s: the stated sigma is at least that (it is
+  // the floor) and, with the right model, not much more.
+  EXPECT_GT(j["scale_factor_sigma"].get<double>(), 1.9e-6);
+  EXPECT_LT(j["scale_factor_sigma"].get<double>(), 3e-6);
   EXPECT_NEAR(j["bias_deg_h"].get<double>(), bias, 3.0 * j["bias_sigma_deg_h"].get<double>());
   EXPECT_NEAR(j["earth_rate_deg_h"].get<double>(), earth, 1e-9);
   EXPECT_TRUE(j["nonlinearity_ppm"].is_number());
@@ -331,4 +335,18 @@ TEST(CliReplicate, Table2ReproducesTheRobustOrderings) {
         << k;
   }
   EXPECT_EQ(steps, 14);
+
+  // The cskf column (issue 17): the profile's 14 commands as hints, no paper value, and below
+  // the CKF's steady RMSE in every row.
+  EXPECT_EQ(j["table2"]["hints"], 14);
+  EXPECT_EQ(j["table2"]["hint_error_s"], 0.05);
+  for (std::size_t k = 0; k < rows.size(); ++k) {
+    const auto& f = rows[k]["filters"];
+    ASSERT_TRUE(f.contains("cskf")) << k;
+    EXPECT_TRUE(f["cskf"]["paper"].is_null());
+    EXPECT_LT(f["cskf"]["rmse_steady"].get<double>(), f["ckf"]["rmse_steady"].get<double>()) << k;
+    if (k > 0) {
+      EXPECT_LT(f["cskf"]["rmse_full"].get<double>(), f["dfakf"]["rmse_full"].get<double>()) << k;
+    }
+  }
 }

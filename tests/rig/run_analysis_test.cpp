@@ -145,7 +145,10 @@ TEST(RunAnalysis, CalibrationRecoversScaleFactorAndBiasWithEarthRateRemoved) {
   EXPECT_LT(sf_sigma, 5e-6);
   EXPECT_NEAR(r["scale_factor"].get<double>(), g.scale_factor, std::max(5 * sf_sigma, 3e-6));
   EXPECT_NEAR(r["bias_deg_h"].get<double>(), g.bias_dps * 3600.0, 2.0);
-  EXPECT_NEAR(r["earth_rate_deg_h"].get<double>(), 15.041 * std::sin(kLatitude * M_PI / 180), 1e-3);
+  // One constant (issue 16: the plan's 15.041067 deg/h and the calibration's 15.041 differed).
+  EXPECT_NEAR(r["earth_rate_deg_h"].get<double>(), earth_dps() * 3600.0, 1e-9);
+  EXPECT_NEAR(r["earth_rate_deg_h"].get<double>(), 15.041067 * std::sin(kLatitude * M_PI / 180),
+              1e-9);
   EXPECT_TRUE(r["earth_rate_removed"].get<bool>());
   EXPECT_TRUE(r["asymmetry_ppm"].is_number());
   EXPECT_LT(std::abs(r["asymmetry_ppm"].get<double>()), 30.0);  // none simulated
@@ -155,8 +158,7 @@ TEST(RunAnalysis, CalibrationRecoversScaleFactorAndBiasWithEarthRateRemoved) {
   EXPECT_EQ(r["segments"][1]["commanded"].get<double>(), 10.0);
   EXPECT_TRUE(j["pooled"].is_null());
 
-  // Not removing Earth's rate leaves it in the bias: SF * 10.6 deg/h (calibration.hpp takes
-  // 15.041 deg/h, the plan's constant is 15.041067: 3e-5 deg/h apart here).
+  // Not removing Earth's rate leaves it in the bias: SF * 10.6 deg/h.
   ra::CalibrationRunOptions keep;
   keep.remove_earth_rate = false;
   const auto k = ra::calibration_json(s, ids, keep)["runs"][0];
@@ -351,6 +353,149 @@ TEST(RunAnalysis, RefilterStoresWhatAnOfflineRunOfTheFilterGives) {
     }
   }
   EXPECT_GT(converged, 0);
+}
+
+// cskf refiltered over a run recorded without hint events (issue 17): its hints come from the
+// segments, one per change of the input-axis rate, right before the command's settle start,
+// and the stored values are an offline run of cskf given exactly those.
+TEST(RunAnalysis, RefilterGivesCskfTheSegmentsCommandsWhenTheRunHasNoHintEvents) {
+  store::RunStore s(":memory:");
+  const Made m = make_run(s, ladder(), {1.0, 0.0, 0.038, 3});
+  const auto res = ra::refilter(s, m.run, {ra::parse_filter_spec("cskf:ar_fit_samples=500"),
+                                           ra::parse_filter_spec("ckf:label=ckf2")});
+  ASSERT_EQ(res.added.size(), 2u);
+  ASSERT_TRUE(res.added[0].hints.has_value());
+  EXPECT_EQ(*res.added[0].hints, 9);  // 0 -> 10 -> -10 -> ... -> -100 -> 0
+  EXPECT_EQ(res.added[0].hint_source, "segments");
+  EXPECT_FALSE(res.added[1].hints.has_value());  // the CKF takes none
+
+  std::vector<fogrig::filters::CommandHint> hints;
+  double prev = 0.0;
+  for (const auto& g : s.segments(m.run)) {
+    if (*g.input_axis_rate_dps != prev) {
+      fogrig::filters::CommandHint h;
+      h.sample = static_cast<double>(*g.settle_start_index - 1 - m.first_dwell);
+      h.delta_dps = *g.input_axis_rate_dps - prev;
+      h.accel_dps2 = 0.0;  // no plan text in this run: the filter's accel_dps2
+      hints.push_back(h);
+    }
+    prev = *g.input_axis_rate_dps;
+  }
+  ASSERT_EQ(hints.size(), 9u);
+  const std::vector<double> fed(m.rate_dps.begin() + m.first_dwell, m.rate_dps.end());
+  fogrig::filters::FilterParams base;
+  base.fs_hz = kFs;
+  const auto f = fogrig::filters::make_filter("cskf", {{"ar_fit_samples", "500"}}, base);
+  const auto expect = f->run(fed, fogrig::filters::Seconds(1.0 / kFs), hints);
+  const auto got = s.filtered(m.run, "cskf");
+  ASSERT_EQ(got.size(), expect.size());
+  std::size_t flagged = 0;
+  for (std::size_t i = 0; i < got.size(); ++i) {
+    ASSERT_EQ(got.value[i], expect[i].value_dps) << i;
+    flagged += got.flag[i] != 0;
+  }
+  // Each step (no ramp in this run) is a window of 2d + |dW|/a + m around its command.
+  EXPECT_GE(flagged, 9u * 15u);
+  const auto blind = f->run(fed, fogrig::filters::Seconds(1.0 / kFs));
+  EXPECT_NE(blind[static_cast<std::size_t>(hints[0].sample) + 2].value_dps,
+            expect[static_cast<std::size_t>(hints[0].sample) + 2].value_dps);
+}
+
+// Frames that never arrived (a gap, table gaps) are one missing measurement each for the live
+// filters (FilterPipeline::push_missing): refilter gives the offline filters the same input, so
+// a refiltered column equals the live one after a gap too (it did not: the filter stepped over
+// the gap as if no time had passed, and cskf's live and refiltered columns parted after a stall).
+TEST(RunAnalysis, RefilterGivesTheFiltersAMissingMeasurementPerLostFrameAsLive) {
+  store::RunStore s(":memory:");
+  Made m = make_run(s, ladder(), {1.0001, 0.01, 0.03, 4});
+  // The same run with a 37-frame gap before sample 2000 (inside a dwell): a second run whose
+  // samples are the first one's, device time and sequence jumping over the lost frames.
+  constexpr std::int64_t kGapAt = 2000, kLost = 37;
+  store::NewRun nr;
+  nr.plan_name = "gap";
+  nr.gyro_rate_hz = kFs;
+  nr.step_count = 1;
+  nr.devices_json =
+      R"({"mounting":{"input_axis":1,"polarity":1,"orientation":"up","latitude_deg":45.0}})";
+  const auto run = s.create_run(nr);
+  {
+    store::RunRecorder rec(s, run, {});
+    store::SegmentStart ss;
+    ss.kind = "rest";
+    ss.commanded_rate_dps = 0.0;
+    ss.input_axis_rate_dps = 0.0;
+    ss.settle_start_index = 0;
+    ss.settle_start_t_ns = 0;
+    const auto seg = rec.begin_segment(ss);
+    rec.mark_dwell_start(seg, 0, 0);
+    for (std::int64_t k = 0; k < static_cast<std::int64_t>(m.rate_dps.size()); ++k) {
+      const std::int64_t frame = k + (k >= kGapAt ? kLost : 0);
+      if (k == kGapAt) {
+        store::Gap g;
+        g.segment_index = seg;
+        g.sample_index = k;
+        g.frames_missed = kLost;
+        g.device_start_t_ns = std::llround(static_cast<double>(k) / kFs * 1e9);
+        g.device_end_t_ns = std::llround(static_cast<double>(frame) / kFs * 1e9);
+        g.t_ns = g.device_end_t_ns;
+        g.phase = "dwell";
+        g.action = "continue";
+        ASSERT_TRUE(rec.add_gap(g));
+      }
+      store::Sample smp;
+      smp.sample_index = k;
+      smp.t_ns = std::llround(static_cast<double>(frame) / kFs * 1e9);
+      smp.device_t_ns = smp.t_ns;
+      smp.device_seq = static_cast<std::uint8_t>(frame % 128);
+      smp.status = 4;
+      smp.rate_dps = m.rate_dps[static_cast<std::size_t>(k)];
+      smp.temperature_c = 25.0;
+      ASSERT_TRUE(rec.add_sample(smp));
+    }
+    const auto n = static_cast<std::int64_t>(m.rate_dps.size());
+    rec.mark_dwell_end(seg, n, std::llround(static_cast<double>(n + kLost) / kFs * 1e9));
+    rec.end_segment(seg, store::SegmentStatus::complete);
+    rec.finish(store::RunStatus::completed);
+  }
+  ASSERT_EQ(s.gaps(run).size(), 1u);
+  (void)ra::refilter(s, run, {ra::parse_filter_spec("ckf")});
+
+  // What the live pipeline gives: every sample pushed in order, a NaN per lost frame.
+  fogrig::filters::FilterParams base;
+  base.fs_hz = kFs;
+  const auto f = fogrig::filters::make_filter("ckf", {}, base);
+  const fogrig::filters::Seconds dt(1.0 / kFs);
+  std::vector<double> expect;
+  std::size_t pushed = 0;
+  std::vector<std::int64_t> raw_of;
+  const auto take = [&](std::span<const fogrig::filters::FilterOutput> outs) {
+    for (const auto& o : outs)
+      if (raw_of[o.sample_index] >= 0) expect.push_back(o.value_dps);
+  };
+  for (std::size_t k = 0; k < m.rate_dps.size(); ++k) {
+    if (static_cast<std::int64_t>(k) == kGapAt)
+      for (std::int64_t i = 0; i < kLost; ++i) {
+        raw_of.push_back(-1);
+        ++pushed;
+        take(f->push(std::nan(""), dt));
+      }
+    raw_of.push_back(static_cast<std::int64_t>(k));
+    ++pushed;
+    take(f->push(m.rate_dps[k], dt));
+  }
+  take(f->finish());
+  EXPECT_EQ(pushed, m.rate_dps.size() + kLost);
+  const auto got = s.filtered(run, "ckf");
+  ASSERT_EQ(got.size(), m.rate_dps.size());  // no rows for the lost frames
+  ASSERT_EQ(expect.size(), got.size());
+  for (std::size_t i = 0; i < got.size(); ++i) {
+    ASSERT_EQ(got.sample_index[i], static_cast<std::int64_t>(i));
+    ASSERT_EQ(got.value[i], expect[i]) << "sample " << i;
+  }
+  // And the gap mattered: without the missing measurements the values after it differ.
+  const auto blind = f->run(m.rate_dps, dt);
+  EXPECT_NE(blind[static_cast<std::size_t>(kGapAt)].value_dps,
+            expect[static_cast<std::size_t>(kGapAt)]);
 }
 
 TEST(RunAnalysis, RefilterChecksEverythingBeforeWriting) {

@@ -8,6 +8,7 @@
 #include <cmath>
 #include <csignal>
 #include <memory>
+#include <nlohmann/json.hpp>
 #include <string>
 
 #include <algorithm>
@@ -20,9 +21,12 @@
 #include <thread>
 
 #include "fake_devices.hpp"
+#include "fogrig/rig/logical_run.hpp"
 #include "process.hpp"
 #include "fogrig/rig/plan_loader.hpp"
+#include "fogrig/rig/plan_timeline.hpp"
 #include "fogrig/rig/progress_sink.hpp"
+#include "fogrig/rig/run_analysis.hpp"
 #include "fogrig/rig/runner.hpp"
 
 namespace {
@@ -597,6 +601,61 @@ TEST(Runner, ADatabaseLockedLongerThanTheBusyTimeoutLosesNothing) {
   EXPECT_EQ(st.integrity_check(), "ok");
 }
 
+// Command hints (docs/plans.md "Command hints"): every rate change the runner commands is a
+// "hint" event with the interval the command was given in, its change along the input axis and
+// acceleration, then the AT_RATE that settled it; a cskf in the plan gets them live, so its
+// transition flags cover the command, on the raw sample index (the filters start at the first
+// dwell: input ordinal != sample index).
+TEST(Runner, RateCommandsAreHintsForTheFiltersThatTakeThem) {
+  std::string text = plan_text();
+  const std::string ckf = R"([[filters]]
+type = "ckf"
+params = { model = "dynamic", ar_fit_samples = 100 }
+)";
+  text.replace(text.find(ckf), ckf.size(),
+               ckf + "[[filters]]\ntype = \"cskf\"\nparams = { ar_fit_samples = 100 }\n");
+  Bench b(text);
+  const auto o = b.run();
+  ASSERT_EQ(o.status, store::RunStatus::completed) << o.reason;
+  const auto segs = b.st.segments(o.run_id);
+  struct H {
+    double sample, spread, delta, accel;
+  };
+  std::vector<H> commands;
+  std::vector<double> at_rate;
+  for (const auto& e : b.st.events(o.run_id)) {
+    if (e.kind != "hint") continue;
+    const auto j = nlohmann::json::parse(e.details_json);
+    if (j["type"] == "command")
+      commands.push_back({j["sample"].get<double>(), j["spread_samples"].get<double>(),
+                          j["delta_dps"].get<double>(), j["accel_dps2"].get<double>()});
+    else
+      at_rate.push_back(j["sample"].get<double>());
+  }
+  // The rest at the start changes nothing; every rung of the ladder changes the rate.
+  ASSERT_EQ(commands.size(), segs.size() - 1);
+  ASSERT_EQ(at_rate.size(), commands.size());
+  const auto cskf = b.st.filtered(o.run_id, "cskf");
+  const std::int64_t first = cskf.sample_index.front();
+  for (std::size_t i = 1; i < segs.size(); ++i) {
+    const auto& h = commands[i - 1];
+    EXPECT_NEAR(h.delta, *segs[i].input_axis_rate_dps - *segs[i - 1].input_axis_rate_dps, 1e-6);
+    EXPECT_EQ(h.accel, 100.0);
+    EXPECT_GE(h.spread, 0.0);
+    // Sent after the last sample before the step began, acknowledged before its dwell; the
+    // AT_RATE came after that.
+    EXPECT_GE(h.sample, static_cast<double>(*segs[i].settle_start_index) - 2.0) << i;
+    EXPECT_LE(h.sample + h.spread, static_cast<double>(*segs[i].dwell_start_index) + 1.0) << i;
+    EXPECT_GE(at_rate[i - 1], h.sample + h.spread - 1.0) << i;
+    // The live cskf's transition flag covers [sample, sample + spread] (raw indices).
+    for (auto k = static_cast<std::int64_t>(std::ceil(h.sample));
+         k <= static_cast<std::int64_t>(std::floor(h.sample + h.spread)); ++k)
+      EXPECT_TRUE(cskf.flag[static_cast<std::size_t>(k - first)] & 1) << "step " << i << " " << k;
+  }
+  // The CKF took no hints: its flags stay 0.
+  for (const auto f : b.st.filtered(o.run_id, "ckf").flag) ASSERT_EQ(f, 0);
+}
+
 TEST(Runner, ResumeContinuesAfterTheLastCompletedStep) {
   Bench b(plan_text());
   b.gyro.before_frame = [&](std::uint64_t n) {
@@ -620,6 +679,97 @@ TEST(Runner, ResumeContinuesAfterTheLastCompletedStep) {
   ASSERT_EQ(segs.size(), b.p.steps.size() - next);
   EXPECT_EQ(segs.front().step_index, static_cast<std::int64_t>(next));
   EXPECT_THROW((void)rig::resume_step(b.st, second.run_id, b.p), std::invalid_argument);
+}
+
+// What the live views receive, for the tests.
+struct CaptureSink : rig::LiveSink {
+  rig::LiveRunInfo info;
+  std::vector<rig::LiveEvent> events;
+  std::vector<rig::LiveSample> samples;
+  void on_run_started(const rig::LiveRunInfo& i) override { info = i; }
+  void on_sample(const rig::LiveSample& s) override { samples.push_back(s); }
+  void on_filtered(const rig::LiveFiltered&) override {}
+  void on_table(std::span<const rig::LiveAxis>) override {}
+  void on_progress(const rig::LiveProgress&) override {}
+  void on_counters(const rig::LiveCounters&) override {}
+  void on_event(const rig::LiveEvent& e) override { events.push_back(e); }
+  void on_run_finished(const std::string&, const std::string&) override {}
+};
+
+// Issue 16: a resumption is one logical run with its origin (the calibration takes both runs'
+// dwells, two runs of it are refused as "independent" ones), it expects the duration of its
+// remaining steps only (it printed the whole plan's), and its messages print numbers for people
+// ("device speed x50", not "x50.000000") and device time.
+TEST(Runner, AResumptionIsOneLogicalRunAndExpectsOnlyItsRemainingSteps) {
+  Bench b(plan_text());
+  CaptureSink first_sink;
+  b.opt.sinks.push_back(&first_sink);
+  b.gyro.before_frame = [&](std::uint64_t n) {
+    if (n == 520) b.table.inject_fault(1);
+  };
+  const auto first = b.run();
+  ASSERT_EQ(first.status, store::RunStatus::aborted);
+  const auto tl = plan::compute_timeline(b.p);
+  EXPECT_DOUBLE_EQ(first_sink.info.expected_duration_s, tl.total.count());
+  bool speed_said = false;
+  for (const auto& e : first_sink.events) {
+    if (e.kind != "start") continue;
+    EXPECT_NE(e.message.find("device speed x50"), std::string::npos) << e.message;
+    EXPECT_EQ(e.message.find("x50.0"), std::string::npos) << e.message;
+    speed_said = true;
+  }
+  EXPECT_TRUE(speed_said);
+  // Device time: samples count from the first one; events carry the newest sample's.
+  ASSERT_FALSE(first_sink.samples.empty());
+  EXPECT_EQ(first_sink.samples.front().device_t_s, 0.0);
+  EXPECT_NEAR(first_sink.samples[100].device_t_s, 1.0, 1e-9);  // 100 Hz, no gap
+  bool abort_timed = false;
+  for (const auto& e : first_sink.events)
+    if (e.kind == "abort") abort_timed = std::isfinite(e.device_t_s) && e.device_t_s > 5.0;
+  EXPECT_TRUE(abort_timed);
+
+  b.table.clear_fault(1);
+  b.gyro.before_frame = nullptr;
+  const auto next = rig::resume_step(b.st, first.run_id, b.p);
+  CaptureSink second_sink;
+  b.opt.sinks = {&second_sink};
+  b.opt.first_step = next;
+  b.opt.resume_of = first.run_id;
+  rig::Runner r2(b.io, b.p, b.table, b.gyro, b.st, b.opt);
+  const auto second = r2.run();
+  ASSERT_EQ(second.status, store::RunStatus::completed) << second.reason;
+  ASSERT_GT(next, 0u);
+  EXPECT_DOUBLE_EQ(second_sink.info.expected_duration_s,
+                   tl.total.count() - tl.steps[next].start.count());
+  EXPECT_LT(second_sink.info.expected_duration_s, tl.total.count());
+
+  const auto lr = store::logical_run(b.st.list_runs(), second.run_id);
+  EXPECT_EQ(lr.root, first.run_id);
+  EXPECT_EQ(lr.runs, (std::vector<store::RunId>{first.run_id, second.run_id}));
+  EXPECT_EQ(lr.status, store::RunStatus::completed);
+  EXPECT_EQ(store::logical_run(b.st.list_runs(), first.run_id).runs, lr.runs);
+  const auto groups = store::logical_runs(b.st.list_runs(), {second.run_id, first.run_id});
+  ASSERT_EQ(groups.size(), 1u);
+  // The calibration of either run is that of the logical run: every complete dwell of both.
+  const store::RunId ids[] = {second.run_id};
+  const auto cal = rig::analysis::calibration_json(b.st, ids);
+  const auto& c = cal["runs"][0];
+  EXPECT_EQ(c["logical_run"]["runs"], (nlohmann::json{first.run_id, second.run_id}));
+  std::size_t complete = 0;
+  for (const store::RunId id : lr.runs)
+    for (const auto& g : b.st.segments(id))
+      complete += g.status == store::SegmentStatus::complete ? 1 : 0;
+  EXPECT_EQ(c["segments"].size(), complete);
+  EXPECT_EQ(complete, b.p.steps.size());  // each step's dwell once, across the two runs
+  EXPECT_TRUE(cal["repeatability"].is_null());
+  const store::RunId both[] = {first.run_id, second.run_id};
+  try {
+    (void)rig::analysis::calibration_json(b.st, both);
+    ADD_FAILURE() << "two runs of one logical run were calibrated as independent runs";
+  } catch (const rig::analysis::AnalysisError& e) {
+    EXPECT_EQ(e.kind(), rig::analysis::AnalysisError::Kind::bad_request);
+    EXPECT_NE(std::string(e.what()).find("one logical run"), std::string::npos) << e.what();
+  }
 }
 
 }  // namespace
@@ -677,4 +827,82 @@ TEST(ProgressSink, TtyLineShowsStepRatesAndTimeLeft) {
   EXPECT_NE(line.find("stored 1200 lost 2"), std::string::npos) << line;
 }
 
+// ---- settle: the telemetry must show THIS command (issue 15 §1) ------------------------------
+
+// plan_text()'s devices, limits and filter, with one position step instead of its steps.
+std::string position_plan() {
+  auto text = plan_text();
+  return text.substr(0, text.find("[[steps]]")) + R"([[steps]]
+kind = "position"
+axis = 1
+position_deg = 90.0
+slew_dps = 30.0
+accel_dps2 = 60.0
+settle_timeout_s = 20.0
+dwell_s = 1.0
+)";
+}
+
+TEST(RunnerSettle, PositionStepSettlesAtTheTargetItCommanded) {
+  Bench b(position_plan());
+  b.table.hold_position(1, 0.0);  // IN_POSITION at 0 deg from an earlier move
+  const auto o = b.run();
+  ASSERT_EQ(o.status, store::RunStatus::completed) << o.reason;
+  const auto segs = b.st.segments(o.run_id);
+  ASSERT_EQ(segs.size(), 1u);
+  EXPECT_TRUE(segs[0].dwell_start_index.has_value());
+  EXPECT_NEAR(b.table.telemetry().axis(1).position().value, 90.0, 1e-6);
+}
+
+// A table that acknowledges the move but never applies it (a GO that was no edge) still shows
+// IN_POSITION at 0 deg: that flag is not this command's, and no dwell may be recorded on it.
+TEST(RunnerSettle, AStaleInPositionAtTheOldTargetIsNotTheSettle) {
+  Bench b(position_plan());
+  b.table.hold_position(1, 0.0);
+  b.table.deaf = true;
+  const auto o = b.run();
+  b.expect_aborted(o, "in_position not reached");
+  const auto segs = b.st.segments(o.run_id);
+  ASSERT_EQ(segs.size(), 1u);
+  EXPECT_FALSE(segs[0].dwell_start_index.has_value()) << "a dwell was recorded at 0 deg";
+}
+
+// The gyro sends at another rate than the plan's: the run is refused at connect, naming both,
+// before the table is even connected (nothing moved, nothing recorded).
+TEST(RunnerSettle, GyroAtAnotherRateIsRefusedBeforeAnythingMoves) {
+  Bench b(plan_text());
+  b.gyro.configure_error = make_error_code(fogrig::errc::rate_mismatch);
+  b.gyro.rate.assumed_hz = 100.0;
+  b.gyro.rate.measured_hz = 10.0;
+  b.gyro.rate.frames = 5;
+  b.gyro.rate.span = fogrig::Seconds(0.5);
+  const auto o = b.run();
+  EXPECT_EQ(o.status, store::RunStatus::aborted);
+  EXPECT_NE(o.reason.find("10.0 Hz"), std::string::npos) << o.reason;
+  EXPECT_NE(o.reason.find("rate_hz is 100 Hz"), std::string::npos) << o.reason;
+  EXPECT_FALSE(o.table_connected);
+  EXPECT_FALSE(b.table.has_command("configure"));
+  EXPECT_TRUE(b.st.segments(o.run_id).empty());
+  EXPECT_EQ(b.st.run(o.run_id).sample_count, 0);
+}
+
+}  // namespace
+
+namespace {
+// Issue 16: endpoints for people. A run whose RTU table does not answer names the link as the
+// drivers describe it ("rtu:/dev/x 19200 8O2"; it said "table rtu:/dev/x", without the line).
+TEST(RunnerConnect, AnRtuTableThatDoesNotAnswerIsNamedWithItsLineSettings) {
+  std::string text = plan_text();
+  const std::string tcp = "tcp = \"127.0.0.1:1502\"";
+  const auto at = text.find(tcp);
+  ASSERT_NE(at, std::string::npos);
+  text.replace(at, tcp.size(),
+               "rtu = \"/dev/fake-table\"\nrtu_baud = 19200\nrtu_parity = \"O\"\nrtu_stop_bits = 2");
+  Bench b(text);
+  b.table.configure_error = make_error_code(fogrig::errc::timeout);
+  const auto o = b.run();
+  EXPECT_EQ(o.status, store::RunStatus::aborted);
+  EXPECT_NE(o.reason.find("table rtu:/dev/fake-table 19200 8O2"), std::string::npos) << o.reason;
+  EXPECT_EQ(rig::table_endpoint(b.p.devices.table).describe(), "rtu:/dev/fake-table 19200 8O2");
+}
 }  // namespace

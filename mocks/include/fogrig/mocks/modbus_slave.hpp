@@ -1,6 +1,6 @@
 #pragma once
 /// The table's Modbus slave, independent of the transport: validates a request PDU against the
-/// register map (PROTOCOLS.md §2: exception 01 for another function, 02 for an address outside
+/// register map (docs/protocols.md §2: exception 01 for another function, 02 for an address outside
 /// the map or a write to a read-only/unknown register, 03 for a bad quantity or a write that
 /// splits a 32-bit value), executes it on the bench, and applies the link faults. The TCP server
 /// (libmodbus) and the RTU server (own framing on the pty) both call process(). Thread-safe.
@@ -31,6 +31,8 @@ struct ModbusStats {
   std::atomic<std::uint64_t> connections{0};  ///< TCP connections accepted
   std::atomic<std::uint64_t> refused{0};      ///< TCP connections over the limit
   std::atomic<std::uint64_t> disconnects{0};  ///< TCP connections closed by the fault
+  std::atomic<std::uint64_t> framing_errors{0};  ///< TCP: bad MBAP header or length (dropped)
+  std::atomic<std::uint64_t> idle_closed{0};     ///< TCP connections closed after the idle time
   [[nodiscard]] std::string text() const;
 };
 

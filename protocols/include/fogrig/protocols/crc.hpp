@@ -1,5 +1,5 @@
 #pragma once
-/// CRCs of the two wire protocols (../shared/design/PROTOCOLS.md §1 and Modbus over serial line
+/// CRCs of the two wire protocols (docs/protocols.md §1 and Modbus over serial line
 /// V1.02 §6.2.2). Pure functions, table-driven, no I/O.
 #include <cstddef>
 #include <cstdint>
@@ -16,5 +16,9 @@ namespace fogrig::protocols {
 /// CRC-16/MODBUS: poly 0xA001 (reflected 0x8005), init 0xFFFF. Transmitted low byte first.
 /// Check value: "123456789" -> 0x4B37.
 [[nodiscard]] std::uint16_t crc16_modbus(std::span<const std::uint8_t> bytes) noexcept;
+
+/// CRC-16/CCITT-FALSE (also CRC-16/IBM-3740): poly 0x1021, init 0xFFFF, no reflection, no
+/// final XOR. Check value: "123456789" -> 0x29B1.
+[[nodiscard]] std::uint16_t crc16_ccitt_false(std::span<const std::uint8_t> bytes) noexcept;
 
 }  // namespace fogrig::protocols

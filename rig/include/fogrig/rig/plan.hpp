@@ -12,19 +12,16 @@
 #include <utility>
 #include <vector>
 
+#include "fogrig/devices/diagnostics.hpp"
 #include "fogrig/drivers/units.hpp"
+#include "fogrig/filters/analysis/earth_rate.hpp"
 #include "fogrig/protocols/kvh_frame.hpp"
 #include "fogrig/protocols/turntable_map.hpp"
 
 namespace fogrig::rig::plan {
 
 /// A place in a plan (or profile) file. Line and column are 1-based; 0 means unknown.
-struct SourceRef {
-  std::string file;
-  int line = 0;
-  int column = 0;
-  friend bool operator==(const SourceRef&, const SourceRef&) = default;
-};
+using SourceRef = devices::SourceRef;
 
 // ---- devices -------------------------------------------------------------------------------
 
@@ -79,10 +76,13 @@ struct Mounting {
   double latitude_deg = 0.0;  ///< site latitude [deg], north positive
 };
 
-/// Earth's rotation rate [deg/s] (15.041 deg/h).
-inline constexpr double kEarthRateDps = 15.041067 / 3600.0;
-/// Earth's rate along the input axis [deg/s] for the mounting at rest (PROTOCOLS.md §3):
-/// up +sin(lat), down -sin(lat), north +cos(lat), south -cos(lat), east/west 0.
+/// Earth's rotation rate [deg/s]: the rig's one constant (filters/analysis/earth_rate.hpp).
+inline constexpr double kEarthRateDps = filters::analysis::kEarthRateDps;
+/// The mounting as the analyses' Earth-rate geometry (orientation and latitude).
+[[nodiscard]] filters::analysis::EarthRateSetup earth_rate_setup(const Mounting& m) noexcept;
+/// Earth's rate along the input axis [deg/s] for the mounting at rest (docs/protocols.md §3):
+/// up +sin(lat), down -sin(lat), north +cos(lat), south -cos(lat), east/west 0
+/// (filters::analysis::earth_rate_along_axis_deg_h(), the one rule).
 [[nodiscard]] double earth_rate_along_input_dps(const Mounting& m) noexcept;
 
 // ---- limits and interlocks -----------------------------------------------------------------
@@ -130,7 +130,7 @@ struct Interlocks {
 /// filter from a string map). `label` names its values in the store (filtered_samples.filter).
 struct FilterSpec {
   std::string label;                          ///< unique in the plan; defaults to `type`
-  std::string type;                           ///< registry name: ckf, rwe-akfg, dmkf, dmakf, dfakf
+  std::string type;                           ///< registry name: ckf, rwe-akfg, dmkf, dmakf, dfakf, cskf
   std::map<std::string, std::string> params;  ///< key = value, values as text
   std::map<std::string, SourceRef> param_where;  ///< where each parameter was written
   SourceRef where;

@@ -21,6 +21,7 @@
 ///
 /// Errors: std::system_error with a store_errc (missing file, not a fogrig database, newer
 /// schema, unknown run); SQLite::Exception (a std::runtime_error) for SQLite failures.
+#include <atomic>
 #include <cstdio>
 #include <functional>
 #include <memory>
@@ -66,6 +67,12 @@ class RunStore {
   RunStore& operator=(const RunStore&) = delete;
 
   [[nodiscard]] const std::string& path() const noexcept { return path_; }
+  /// While `*flag` is true, every statement on this store's connection fails within about a
+  /// thousand SQLite VM steps (an SQLite::Exception, SQLITE_INTERRUPT). Another thread may set
+  /// the flag at any time, without a lock: for a reader that abandons a long query (the monitor,
+  /// when the client that asked has gone or the server stops; docs/monitor.md). nullptr removes
+  /// it; the flag must outlive the store or the next call.
+  void set_abort_flag(const std::atomic<bool>* flag);
   [[nodiscard]] int schema_version();
   [[nodiscard]] bool read_only() const noexcept { return read_only_; }
   /// PRAGMA integrity_check: "ok" or the problems found.
@@ -127,7 +134,9 @@ class RunStore {
   /// Writes one CSV per table (runs, run_filters, segments, samples, filtered_samples,
   /// table_telemetry, events, analysis_results) holding the run's rows into `dir` (created if
   /// missing, its parent must exist). Refuses (store_errc::export_exists) to overwrite a file
-  /// unless `overwrite`. Columns are the table's; NULL is an empty field.
+  /// unless `overwrite`. Columns are the table's; NULL is an empty field. All or nothing: the
+  /// files are written into a temporary folder and moved into place only when every one is
+  /// complete; on any failure (a corrupt database: SQLite::Exception) nothing is left behind.
   std::vector<ExportedFile> export_csv(RunId run, const std::string& dir, bool overwrite = false);
 
  private:

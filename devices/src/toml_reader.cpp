@@ -1,9 +1,10 @@
-#include "toml_reader.hpp"
+#include "fogrig/devices/toml_reader.hpp"
 
 #include <algorithm>
+#include <charconv>
 #include <cmath>
 
-namespace fogrig::rig::plan::detail {
+namespace fogrig::devices::toml_reader {
 
 SourceRef ref(const toml::source_region& r, const std::string& fallback_file) {
   SourceRef s;
@@ -11,6 +12,12 @@ SourceRef ref(const toml::source_region& r, const std::string& fallback_file) {
   s.line = static_cast<int>(r.begin.line);
   s.column = static_cast<int>(r.begin.column);
   return s;
+}
+
+std::string num(double v) {
+  char buf[32];
+  const auto r = std::to_chars(buf, buf + sizeof buf, v);
+  return {buf, r.ptr};
 }
 
 const char* type_name(const toml::node& n) noexcept {
@@ -214,7 +221,7 @@ std::optional<Val<std::string>> Section::choice(std::string_view key,
   if (!s) return std::nullopt;
   if (std::find(choices.begin(), choices.end(), s->v) != choices.end()) return s;
   std::string list;
-  for (const auto& c : choices) list += (list.empty() ? "" : ", ") + c;
+  for (const auto& c : choices) list.append(list.empty() ? "" : ", ").append(c);
   rep_.error(s->where, context_ + ": '" + std::string(key) + "' = \"" + s->v + "\" is not one of " +
                            list + did_you_mean(s->v, choices));
   return std::nullopt;
@@ -255,4 +262,4 @@ void Section::finish() {
   unknown_in(fallback_);
 }
 
-}  // namespace fogrig::rig::plan::detail
+}  // namespace fogrig::devices::toml_reader
