@@ -51,6 +51,8 @@ target_sources(fogrig_rig PRIVATE
   store/export.cpp
   store/liveness.cpp
   store/run_recorder.cpp
+  store/recorder_write.cpp
+  store/recorder_checkpointer.cpp
   store/logical_run.cpp
   cli/store_options.cpp
   cli/cmd_plan.cpp
