@@ -31,8 +31,14 @@ target_sources(fogrig_rig PRIVATE
   plan/checks/filters.cpp
   plan/timeline.cpp
   store/schema.cpp
-  store/run_store.cpp
+  store/database.cpp
+  store/runs.cpp
+  store/samples.cpp
+  store/export.cpp
+  store/liveness.cpp
   store/run_recorder.cpp
+  store/recorder_write.cpp
+  store/recorder_checkpointer.cpp
   store/logical_run.cpp)
 target_link_libraries(fogrig_rig PRIVATE tomlplusplus::tomlplusplus SQLiteCpp SQLite::SQLite3
                                          nlohmann_json::nlohmann_json)
@@ -104,6 +110,7 @@ add_executable(fogrig
   cli/cmd_show.cpp
   cli/cmd_export.cpp
   cli/cmd_recover.cpp
+  cli/cmd_migrate.cpp
   cli/run_analysis_cli.cpp
   cli/cmd_segments.cpp
   cli/cmd_refilter.cpp

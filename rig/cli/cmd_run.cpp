@@ -74,6 +74,7 @@ void run_plan(RunArgs a, Context& ctx) {
   so.gyro_port = a.gyro_port;
   so.monitor = a.monitor;
   so.resume = a.resume;
+  so.migration_progress = migration_progress(a.db);
   std::unique_ptr<rig::Session> session;
   try {
     session = rig::Session::open(std::move(p), so, ctx);

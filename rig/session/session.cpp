@@ -90,7 +90,8 @@ std::unique_ptr<Session> Session::open(plan::Plan p, const SessionOverrides& a,
 
   // Open the database (and find where a resume continues) before anything is started.
   try {
-    s->store_ = std::make_unique<store::RunStore>(a.db_path, store::RunStore::Open::create);
+    s->store_ = std::make_unique<store::RunStore>(a.db_path, store::RunStore::Open::create,
+                                                  a.migration_progress);
   } catch (const std::system_error& e) {
     throw input_error(analysis::store_message(e));
   } catch (const std::runtime_error& e) {

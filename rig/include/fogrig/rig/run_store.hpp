@@ -14,6 +14,11 @@
 /// processes (the monitor, `fogrig show` during a run) open their own RunStore; WAL lets them
 /// read while a run is recorded.
 ///
+/// The implementation is split by responsibility (rig/store/): database.cpp (opening, schema,
+/// migrations), runs.cpp (runs, segments, events, gaps, counters, telemetry, analysis results),
+/// samples.cpp (sample and filter series, envelopes, refilter's writes), export.cpp (CSV),
+/// liveness.cpp (writers' liveness, recover).
+///
 /// Errors: std::system_error with a store_errc (missing file, not a fogrig database, newer
 /// schema, unknown run); SQLite::Exception (a std::runtime_error) for SQLite failures.
 #include <atomic>
@@ -26,6 +31,7 @@
 #include <string>
 #include <vector>
 
+#include "fogrig/rig/store_liveness.hpp"
 #include "fogrig/rig/store_types.hpp"
 
 namespace SQLite {
@@ -36,24 +42,8 @@ namespace fogrig::rig::store {
 
 class RunRecorder;
 
-/// Whether the process that wrote a run still runs.
-enum class Liveness : std::uint8_t { alive, dead, unknown };
-/// The calling process, as recorded in the runs it creates.
-[[nodiscard]] WriterIdentity current_writer();
-/// Checks /proc on this host: dead when the boot id differs, the pid is gone or a zombie, or the
-/// pid's start time differs (reused); unknown for another host's process.
-[[nodiscard]] Liveness writer_liveness(const WriterIdentity& w);
-
-struct RecoverReport {
-  struct Interrupted {
-    RunId run_id = 0;
-    std::int64_t samples = 0;  ///< committed before the writer died
-    std::string reason;
-  };
-  std::vector<Interrupted> interrupted;  ///< marked `interrupted` now
-  std::vector<RunId> still_running;      ///< their writer is alive: left alone
-  std::vector<RunId> unknown_writer;     ///< written from another host: left alone
-};
+/// Rows read so far of a migration's `total` (docs/schema.md, "Migrations").
+using MigrationProgress = std::function<void(std::int64_t done, std::int64_t total)>;
 
 /// One file written by export_csv.
 struct ExportedFile {
@@ -69,7 +59,9 @@ class RunStore {
     read_only,  ///< the file must exist and be a fogrig database; nothing written: readers
   };
   /// Opens (and migrates) the database at `path`; ":memory:" gives a private in-memory store.
-  explicit RunStore(const std::string& path, Open mode = Open::create);
+  /// `progress` hears about a migration that reads every row (schema 3's kept counts).
+  explicit RunStore(const std::string& path, Open mode = Open::create,
+                    MigrationProgress progress = {});
   ~RunStore();
   RunStore(const RunStore&) = delete;
   RunStore& operator=(const RunStore&) = delete;
@@ -149,8 +141,8 @@ class RunStore {
 
  private:
   friend class RunRecorder;
-  void open(Open mode);
-  void migrate();
+  void open(Open mode, const MigrationProgress& progress);
+  void migrate(const MigrationProgress& progress);
   void close_reader() noexcept;
   std::string path_;
   bool read_only_ = false;

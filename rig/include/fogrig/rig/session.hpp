@@ -59,6 +59,9 @@ struct SessionOverrides {
   std::optional<std::string> monitor;  ///< --monitor ADDR (HOST:PORT); none: no monitor
   std::optional<store::RunId> resume;  ///< --resume RUN
   bool handle_signals = true;          ///< SIGINT / SIGTERM abort the run (tests: off)
+  /// Progress of a schema migration when the database is an older layout (the CLI draws it on
+  /// a terminal; none: silent).
+  store::MigrationProgress migration_progress;
   std::FILE* out = stdout;             ///< the bench lines
   std::FILE* err = stderr;             ///< notes, warnings, device diagnostics
 };
