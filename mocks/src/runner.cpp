@@ -157,8 +157,9 @@ std::string stats_line(Parts& b) {
                   static_cast<unsigned long long>(b.bench->table().steps()));
     s += t;
   }
-  s += " " + b.mb_stats.text();
-  if (b.fog) s += " " + b.fog->with_device([](FogDevice& d) { return d.stats_text(); });
+  // append, not " " + text(): GCC 12's -O3 -Wrestrict false positive (PR105329)
+  s.append(" ").append(b.mb_stats.text());
+  if (b.fog) s.append(" ").append(b.fog->with_device([](FogDevice& d) { return d.stats_text(); }));
   return s;
 }
 

@@ -140,9 +140,10 @@ std::vector<ExportedFile> RunStore::export_csv(RunId run, const std::string& dir
   // Everything is written into a temporary folder on the same file system (inside DIR when it
   // exists, beside it otherwise) and moved into place only once every file is complete: a
   // database that fails half-way (corrupt pages, I/O error) leaves nothing behind.
-  std::string tmpl = (existed ? d / ".fogrig-export-XXXXXX"
-                              : parent / ("." + d.filename().string() + ".fogrig-export-XXXXXX"))
-                         .string();
+  // The name by append, not "." + string: GCC 12's -O3 -Wrestrict false positive (PR105329).
+  std::string hidden = ".";
+  hidden.append(d.filename().string()).append(".fogrig-export-XXXXXX");
+  std::string tmpl = (existed ? d / ".fogrig-export-XXXXXX" : parent / hidden).string();
   if (::mkdtemp(tmpl.data()) == nullptr)
     throw std::system_error(errno, std::generic_category(),
                             "cannot create a temporary folder beside '" + dir + "'");

@@ -20,6 +20,7 @@
 
 #include <thread>
 
+#include "fake_bench_plan.hpp"
 #include "fake_devices.hpp"
 #include "fogrig/rig/logical_run.hpp"
 #include "process.hpp"
@@ -41,19 +42,7 @@ namespace store = fogrig::rig::store;
 std::string plan_text(const std::string& interlocks = "", const std::string& extra_steps = "") {
   return R"(name = "unit"
 campaign = "unit"
-[devices.table]
-tcp = "127.0.0.1:1502"
-[devices.gyro]
-port = "/dev/fake-gyro"
-rate_hz = 100
-[mounting]
-input_axis = 1
-orientation = "up"
-latitude_deg = 45.0
-[limits.axis1]
-max_rate_dps = 100.0
-max_accel_dps2 = 100.0
-[interlocks]
+)" + fogrig::test::fake_bench_toml() + R"([interlocks]
 table_fault = "abort"
 link_loss = "abort"
 gyro_stall = "abort"

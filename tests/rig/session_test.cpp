@@ -14,6 +14,7 @@
 #include <filesystem>
 #include <string>
 
+#include "fake_bench_plan.hpp"
 #include "fake_devices.hpp"
 #include "fogrig/drivers/host_port.hpp"
 #include "fogrig/rig/monitor.hpp"
@@ -31,20 +32,8 @@ using fogrig::test::FakeGyro;
 using fogrig::test::FakeTable;
 using fogrig::test::TempDir;
 
-const char* kPlan = R"(name = "session"
-[devices.table]
-tcp = "127.0.0.1:1502"
-[devices.gyro]
-port = "/dev/fake-gyro"
-rate_hz = 100
-[mounting]
-input_axis = 1
-orientation = "up"
-latitude_deg = 45.0
-[limits.axis1]
-max_rate_dps = 100.0
-max_accel_dps2 = 100.0
-[interlocks]
+const std::string kPlan = R"(name = "session"
+)" + fogrig::test::fake_bench_toml() + R"([interlocks]
 table_fault = "abort"
 [defaults]
 axis = 1

@@ -14,6 +14,7 @@
 #include "run/interlock_supervisor.hpp"
 #include "run/sample_gate.hpp"
 #include "run/step_machine.hpp"
+#include "fake_bench_plan.hpp"
 
 namespace {
 
@@ -32,19 +33,7 @@ using K = Command::Kind;
 /// A plan at 100 Hz with axes 1 and 2 configured, `interlocks` and `steps` as given.
 plan::Plan load(const std::string& steps, const std::string& interlocks = "") {
   const std::string text = R"(name = "machine"
-[devices.table]
-tcp = "127.0.0.1:1502"
-[devices.gyro]
-port = "/dev/fake-gyro"
-rate_hz = 100
-[mounting]
-input_axis = 1
-orientation = "up"
-latitude_deg = 45.0
-[limits.axis1]
-max_rate_dps = 100.0
-max_accel_dps2 = 100.0
-[limits.axis2]
+)" + fogrig::test::fake_bench_toml() + R"([limits.axis2]
 max_rate_dps = 100.0
 max_accel_dps2 = 100.0
 [interlocks]
