@@ -122,6 +122,34 @@ std::vector<StepSpec> ladder() {
   return v;
 }
 
+// Records sample k of a dwell in which `lost` frames went missing before sample `gap_at` (a
+// `continue` gap in segment `seg`): the frame counter, device time and sequence jump past them.
+void add_sample_after_gap(store::RunRecorder& rec, std::int64_t seg, std::int64_t k,
+                          std::int64_t gap_at, std::int64_t lost, double rate_dps) {
+  const std::int64_t frame = k + (k >= gap_at ? lost : 0);
+  if (k == gap_at) {
+    store::Gap g;
+    g.segment_index = seg;
+    g.sample_index = k;
+    g.frames_missed = lost;
+    g.device_start_t_ns = std::llround(static_cast<double>(k) / kFs * 1e9);
+    g.device_end_t_ns = std::llround(static_cast<double>(frame) / kFs * 1e9);
+    g.t_ns = g.device_end_t_ns;
+    g.phase = "dwell";
+    g.action = "continue";
+    ASSERT_TRUE(rec.add_gap(g));
+  }
+  store::Sample smp;
+  smp.sample_index = k;
+  smp.t_ns = std::llround(static_cast<double>(frame) / kFs * 1e9);
+  smp.device_t_ns = smp.t_ns;
+  smp.device_seq = static_cast<std::uint8_t>(frame % 128);
+  smp.status = 4;
+  smp.rate_dps = rate_dps;
+  smp.temperature_c = 25.0;
+  ASSERT_TRUE(rec.add_sample(smp));
+}
+
 }  // namespace
 
 TEST(RunAnalysis, ParsesRunReferences) {
@@ -429,28 +457,8 @@ TEST(RunAnalysis, RefilterGivesTheFiltersAMissingMeasurementPerLostFrameAsLive) 
     const auto seg = rec.begin_segment(ss);
     rec.mark_dwell_start(seg, 0, 0);
     for (std::int64_t k = 0; k < static_cast<std::int64_t>(m.rate_dps.size()); ++k) {
-      const std::int64_t frame = k + (k >= kGapAt ? kLost : 0);
-      if (k == kGapAt) {
-        store::Gap g;
-        g.segment_index = seg;
-        g.sample_index = k;
-        g.frames_missed = kLost;
-        g.device_start_t_ns = std::llround(static_cast<double>(k) / kFs * 1e9);
-        g.device_end_t_ns = std::llround(static_cast<double>(frame) / kFs * 1e9);
-        g.t_ns = g.device_end_t_ns;
-        g.phase = "dwell";
-        g.action = "continue";
-        ASSERT_TRUE(rec.add_gap(g));
-      }
-      store::Sample smp;
-      smp.sample_index = k;
-      smp.t_ns = std::llround(static_cast<double>(frame) / kFs * 1e9);
-      smp.device_t_ns = smp.t_ns;
-      smp.device_seq = static_cast<std::uint8_t>(frame % 128);
-      smp.status = 4;
-      smp.rate_dps = m.rate_dps[static_cast<std::size_t>(k)];
-      smp.temperature_c = 25.0;
-      ASSERT_TRUE(rec.add_sample(smp));
+      add_sample_after_gap(rec, seg, k, kGapAt, kLost, m.rate_dps[static_cast<std::size_t>(k)]);
+      if (HasFatalFailure()) return;
     }
     const auto n = static_cast<std::int64_t>(m.rate_dps.size());
     rec.mark_dwell_end(seg, n, std::llround(static_cast<double>(n + kLost) / kFs * 1e9));
@@ -650,28 +658,10 @@ TEST(RunAnalysis, AGapInsideARestCutsItIntoPooledStretches) {
     const auto seg = rec.begin_segment(ss);
     rec.mark_dwell_start(seg, 0, 0);
     for (std::int64_t k = 0; k < kN; ++k) {
-      const std::int64_t frame = k + (k >= kGapAt ? kLost : 0);
-      if (k == kGapAt) {
-        store::Gap g;
-        g.segment_index = seg;
-        g.sample_index = k;
-        g.frames_missed = kLost;
-        g.device_start_t_ns = std::llround(static_cast<double>(k) / kFs * 1e9);
-        g.device_end_t_ns = std::llround(static_cast<double>(frame) / kFs * 1e9);
-        g.t_ns = g.device_end_t_ns;
-        g.phase = "dwell";
-        g.action = "continue";
-        ASSERT_TRUE(rec.add_gap(g));
-      }
-      store::Sample smp;
-      smp.sample_index = k;
-      smp.t_ns = std::llround(static_cast<double>(frame) / kFs * 1e9);
-      smp.device_t_ns = smp.t_ns;
-      smp.device_seq = static_cast<std::uint8_t>(frame % 128);
-      smp.status = 4;
-      smp.rate_dps = (k == kNaNAt ? std::nan("") : 0.0) + (k >= kGapAt ? 2.0 : 0.0) + noise(rng);
-      smp.temperature_c = 25.0;
-      ASSERT_TRUE(rec.add_sample(smp));
+      const double rate =
+          (k == kNaNAt ? std::nan("") : 0.0) + (k >= kGapAt ? 2.0 : 0.0) + noise(rng);
+      add_sample_after_gap(rec, seg, k, kGapAt, kLost, rate);
+      if (HasFatalFailure()) return;
     }
     rec.mark_dwell_end(seg, kN, std::llround(static_cast<double>(kN + kLost) / kFs * 1e9));
     rec.end_segment(seg, store::SegmentStatus::complete);
