@@ -26,6 +26,7 @@ set(FOGRIG_SANITIZE "" CACHE STRING "Sanitizers, a list: address;undefined")
 list(APPEND CMAKE_MODULE_PATH ${CMAKE_CURRENT_SOURCE_DIR}/cmake)
 include(FogrigWarnings)   # fogrig::warnings, and the sanitizers (directory-wide, see there)
 include(FogrigVersion)    # fogrig::version: version + git revision, regenerated at build time
+include(FogrigLinker)     # lld when available (link time of the debug build)
 
 include(FogrigDependencies)  # every library, with the Debian package that provides it
 

@@ -21,3 +21,10 @@ target_link_libraries(fogrig_filters PRIVATE Boost::headers)
 # ~40 us under ASan, and the filter tests run whole synthetic records (10^5 samples per filter).
 # The library is therefore optimised lightly in Debug too; the sanitizers stay on.
 target_compile_options(fogrig_filters PRIVATE $<$<CONFIG:Debug>:-O1>)
+# The two least-squares fits (calibration's rate model, the Allan variance's noise terms) each
+# instantiate Eigen's dynamic QR, inverse and products: ~60 s of compile each in the dev build.
+# Compiled as one unity batch they instantiate them once (74 s for both). Each file still compiles
+# on its own; their anonymous namespaces share no names.
+set_source_files_properties(src/analysis/calibration.cpp src/analysis/noise_terms.cpp
+                            PROPERTIES UNITY_GROUP least_squares)
+set_target_properties(fogrig_filters PROPERTIES UNITY_BUILD ON UNITY_BUILD_MODE GROUP)

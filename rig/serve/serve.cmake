@@ -67,4 +67,10 @@ target_sources(fogrig_rig PRIVATE
   ${CMAKE_CURRENT_BINARY_DIR}/serve_assets.cpp)
 set_source_files_properties(${CMAKE_CURRENT_BINARY_DIR}/serve_assets.cpp PROPERTIES
   INCLUDE_DIRECTORIES ${CMAKE_CURRENT_LIST_DIR})
+# The four Beast files (acceptor, HTTP and WebSocket sessions, the monitor) instantiate the same
+# Asio and Beast machinery: ~145 s of compile in the dev build one by one, 89 s as one unity batch.
+# Each still compiles on its own; they keep their helpers out of anonymous namespaces.
+set_source_files_properties(serve/server.cpp serve/http_session.cpp serve/ws_session.cpp
+                            serve/monitor.cpp PROPERTIES UNITY_GROUP beast)
+set_target_properties(fogrig_rig PROPERTIES UNITY_BUILD ON UNITY_BUILD_MODE GROUP)
 target_link_libraries(fogrig_rig PRIVATE Threads::Threads)
