@@ -537,9 +537,22 @@ std::optional<mb::Exception> RegisterImage::check(const ServerRequest& r) const 
                                     [&](const Register& reg) { return reg.area == *area; });
   if (!has_area) return mb::Exception::illegal_function;
   if (std::uint32_t{r.address} + r.count > 0x10000u) return mb::Exception::illegal_data_address;
+  // A read may span the gaps inside one of the map's blocks (the table answers them, as 0): the
+  // description reads them so.
+  const auto in_block = [&](std::uint32_t a) {
+    for (const auto& b : map_->blocks) {
+      if (b.area != *area) continue;
+      for (int axis = b.per_axis ? 1 : 0; axis <= (b.per_axis ? map_->axes : 0); ++axis) {
+        const std::uint32_t lo = map_->address(b, axis == 0 ? 1 : axis);
+        if (a >= lo && a < lo + b.count) return true;
+      }
+    }
+    return false;
+  };
   for (std::uint32_t a = r.address; a < std::uint32_t{r.address} + r.count; ++a) {
     const Slot* s = find(*area, static_cast<std::uint16_t>(a));
-    if (!s) return mb::Exception::illegal_data_address;
+    if (!s && (write || !in_block(a))) return mb::Exception::illegal_data_address;
+    if (!s) continue;
     if (write && map_->registers[static_cast<std::size_t>(s->reg)].access != devices::Access::read_write)
       return mb::Exception::illegal_data_address;
   }

@@ -566,6 +566,23 @@ TEST(DescribedTable, PlcTableCountsCdabAndCoils) {
   wr.address = 1;
   wr.values = {1};
   EXPECT_FALSE(img.check(wr).has_value());
+  // A read of a block the map reads whole is answered, its gaps as 0 (setpoints: 0x10..0x25,
+  // nothing described at 0x18..0x1F); past the block and outside the registers it is not.
+  desc::ServerRequest rd;
+  rd.function = 3;
+  rd.address = 0x10;
+  rd.count = 22;
+  EXPECT_FALSE(img.check(rd).has_value());
+  EXPECT_EQ(img.read(dev::Area::holding, 0x18, 1), std::vector<std::uint16_t>{0});
+  rd.address = 0x18;
+  rd.count = 15;  // 0x18..0x26: 0x26 is neither a register nor in a block
+  EXPECT_EQ(img.check(rd), mb::Exception::illegal_data_address);
+  // A write into a gap is still refused.
+  wr.function = 16;
+  wr.address = 0x18;
+  wr.count = 1;
+  wr.values = {0};
+  EXPECT_EQ(img.check(wr), mb::Exception::illegal_data_address);
   const auto pdu = desc::pdu(desc::Write{dev::Area::coil, 0, {1, 0, 1, 1}, false});
   const auto parsed = desc::parse_server_request(pdu);
   ASSERT_TRUE(std::holds_alternative<desc::ServerRequest>(parsed));

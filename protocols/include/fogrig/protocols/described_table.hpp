@@ -9,8 +9,8 @@
 ///   bits the caller keeps; and the confirmation of a command from telemetry.
 /// - RegisterImage, the server side (the mock's front ends): every described register of every
 ///   axis, with the map's address rules for requests (exception 01 for another function or one
-///   for an area the map has no register in, 02 for
-///   an address outside the map or a write to a read-only register, 03 for a write that splits a
+///   for an area the map has no register in, 02 for an address outside the map (a read inside
+///   one of its blocks is answered, gaps as 0) or a write to a read-only register, 03 for a write that splits a
 ///   multi-register value), typed access by role for the simulation, and the bit functions
 ///   (FC01/02/05/15) for coils and discrete inputs.
 ///
