@@ -22,12 +22,14 @@ namespace {
 namespace asio = boost::asio;
 using Clock = std::chrono::steady_clock;
 using Kind = TableEvent::Kind;
+using devices::Role;
 
 class ModbusTurntable final : public Turntable {
  public:
   ModbusTurntable(asio::io_context& io, TurntableEndpoint endpoint, TurntableOptions options)
       : strand_(asio::make_strand(io)),
         opt_(options),
+        axes_(effective_map(options)->axes),
         wire_(std::move(endpoint), options),
         poll_timer_(strand_),
         reconnect_timer_(strand_),
@@ -107,9 +109,10 @@ class ModbusTurntable final : public Turntable {
     h.mode = static_cast<std::uint16_t>(tt::Mode::rate);
     h.demand_rate_dps = static_cast<float>(rate.value);
     h.demand_accel_dps2 = accel ? static_cast<float>(accel->value) : 0.0f;
-    const std::optional<double> a = accel ? std::optional<double>(accel->value) : std::nullopt;
-    const auto write = tt::rate_demand(axis, rate.value, a, opt_.word_order);
-    go(axis, h, write, std::move(done));
+    protocols::desc::Arguments args;
+    args.set(Role::demand_rate, rate.value);
+    if (accel) args.set(Role::demand_accel, accel->value);
+    go(axis, h, devices::CommandKind::rate, args, std::move(done));
   }
 
   void async_move_to(int axis, Deg target, DegPerSec slew, DegPerSec2 accel, Done done) override {
@@ -129,16 +132,20 @@ class ModbusTurntable final : public Turntable {
     h.sine_frequency_hz = static_cast<float>(s.frequency_hz);
     h.sine_phase_deg = static_cast<float>(s.phase.value);
     h.sine_cycles = s.cycles;
-    const auto write = tt::sine_demand(axis, s.amplitude.value, s.frequency_hz, s.phase.value,
-                                       s.cycles, s.ramp_accel.value, opt_.word_order);
-    go(axis, h, write, std::move(done));
+    protocols::desc::Arguments args;
+    args.set(Role::demand_accel, s.ramp_accel.value)
+        .set(Role::sine_amplitude, s.amplitude.value)
+        .set(Role::sine_frequency, s.frequency_hz)
+        .set(Role::sine_phase, s.phase.value)
+        .set(Role::sine_cycles, s.cycles);
+    go(axis, h, devices::CommandKind::sine, args, std::move(done));
   }
 
   void async_home(int axis, Done done) override {
     if (!check_axis(axis, done)) return;
     tt::AxisHolding h;
     h.mode = static_cast<std::uint16_t>(tt::Mode::home);
-    go(axis, h, tt::mode_write(axis, tt::Mode::home), std::move(done));
+    go(axis, h, devices::CommandKind::home, {}, std::move(done));
   }
 
   void async_stop(int axis, Done done) override {
@@ -184,7 +191,7 @@ class ModbusTurntable final : public Turntable {
   }
 
   std::optional<MotionTicket> last_command(int axis) const override {
-    if (!tt::valid_axis(axis)) return std::nullopt;
+    if (axis < 1 || axis > axes_) return std::nullopt;
     return tickets_[static_cast<std::size_t>(axis - 1)];
   }
 
@@ -225,7 +232,7 @@ class ModbusTurntable final : public Turntable {
   }
 
   bool check_axis(int axis, Done& done) {
-    if (tt::valid_axis(axis)) return true;
+    if (axis >= 1 && axis <= axes_) return true;
     complete(std::move(done), std::make_error_code(std::errc::invalid_argument));
     return false;
   }
@@ -257,26 +264,33 @@ class ModbusTurntable final : public Turntable {
            });
   }
 
-  void go(int axis, const tt::AxisHolding& demand, const tt::RegisterWrite& write, Done done) {
+  void go(int axis, const tt::AxisHolding& demand, devices::CommandKind kind,
+          const protocols::desc::Arguments& args, Done done) {
     command(std::move(done), Need::active,
-            [axis, demand, write](Wire& w) { return w.go(axis, demand, write); });
+            [axis, demand, kind, args](Wire& w) { return w.go(axis, demand, kind, args); });
   }
 
   void move(int axis, tt::Mode mode, Deg position, DegPerSec slew, DegPerSec2 accel, Done done) {
     if (!check_axis(axis, done)) return;
-    const auto write =
-        tt::position_demand(axis, mode, position.value, slew.value, accel.value, opt_.word_order);
-    if (!write) {
+    const auto udeg = tt::deg_to_udeg(position.value);
+    if (!udeg) {
       const auto code = std::isfinite(position.value) ? tt::RejectCode::position_out_of_limits
                                                       : tt::RejectCode::not_finite;
       return complete(std::move(done), make_refusal(code));
     }
     tt::AxisHolding h;
     h.mode = static_cast<std::uint16_t>(mode);
-    h.demand_position_udeg = *tt::deg_to_udeg(position.value);
+    h.demand_position_udeg = *udeg;
     h.demand_rate_dps = static_cast<float>(slew.value);
     h.demand_accel_dps2 = static_cast<float>(accel.value);
-    go(axis, h, *write, std::move(done));
+    protocols::desc::Arguments args;
+    args.set(Role::demand_position, position.value)
+        .set(Role::demand_rate, slew.value)
+        .set(Role::demand_accel, accel.value);
+    go(axis, h,
+       mode == tt::Mode::position ? devices::CommandKind::position
+                                  : devices::CommandKind::relative_position,
+       args, std::move(done));
   }
 
   void drop_to_inactive() {
@@ -488,6 +502,7 @@ class ModbusTurntable final : public Turntable {
 
   asio::strand<asio::io_context::executor_type> strand_;
   TurntableOptions opt_;
+  int axes_;  // the table's axes (its description's)
   Wire wire_;  // worker thread only
   asio::steady_timer poll_timer_;
   asio::steady_timer reconnect_timer_;

@@ -1,13 +1,21 @@
 #pragma once
-// The worker-thread half of ModbusTurntable: one libmodbus context and the transactions of the
-// register map v1 (docs/protocols.md §2), all blocking. Used from exactly one thread at a time (the
-// driver's worker); nothing here touches Asio. Private to drivers/src.
+// The worker-thread half of ModbusTurntable: one libmodbus context and the transactions of a
+// table map description (docs/devices.md, "Table maps"; fogrig-v1 is docs/protocols.md §2),
+// encoded and decoded by protocols::desc::TableCodec, all blocking. Used from exactly one thread
+// at a time (the driver's worker); nothing here touches Asio. Private to drivers/src.
 #include <array>
 #include <chrono>
 #include <cstdint>
+#include <map>
+#include <memory>
 #include <optional>
 #include <system_error>
+#include <utility>
 #include <vector>
+
+#include "fogrig/devices/readings.hpp"
+#include "fogrig/devices/table_map.hpp"
+#include "fogrig/protocols/described_table.hpp"
 
 #include "fogrig/drivers/endpoints.hpp"
 #include "fogrig/drivers/turntable.hpp"
@@ -17,14 +25,16 @@ struct _modbus;  // libmodbus's modbus_t, kept out of the header
 
 namespace fogrig::drivers {
 
-/// State read at (re)connect: the control words (so level bits such as ENABLE and REQUEST_REMOTE
-/// are kept as the table has them), every axis's holding block (user limits), the telemetry.
+/// State read at (re)connect: the blocks read at connect (the control words, so level bits such
+/// as ENABLE and REQUEST_REMOTE are kept as the table has them; user limits), the telemetry.
 struct Snapshot {
   std::error_code ec;
-  std::uint16_t sys_control = 0;
-  std::array<tt::AxisHolding, tt::kAxisCount> holding{};
   TableTelemetry telemetry;
 };
+
+/// The loaded map the driver runs on: `options.map`, or the shipped fogrig-v1 (with the
+/// options' word order for its 32-bit values).
+[[nodiscard]] std::shared_ptr<const devices::TableMap> effective_map(const TurntableOptions& o);
 
 struct PollResult {
   std::error_code ec;
@@ -68,8 +78,10 @@ class Wire {
 
   CommandResult enable(int axis, bool on);
   /// Checks `demand` (MODE and demands) against the axis's effective limits and the position read
-  /// just before, then writes `write`, pulses GO and reads the verdict back.
-  CommandResult go(int axis, const tt::AxisHolding& demand, const tt::RegisterWrite& write);
+  /// just before, then writes command `kind` with `args` (the description's registers), gives
+  /// its GO (an edge, or a level raised) and reads the verdict back.
+  CommandResult go(int axis, const tt::AxisHolding& demand, devices::CommandKind kind,
+                   const protocols::desc::Arguments& args);
   /// STOP on the axis; the ticket waits for the axis at rest.
   CommandResult stop(int axis);
   /// SYS_CONTROL: raises REQUEST_REMOTE and checks SYS_STATUS shows REMOTE.
@@ -87,45 +99,79 @@ class Wire {
   SafetyResult safety_stop();
 
  private:
+  using Area = devices::Area;
   std::error_code ensure_open() const;
   template <class F>
   std::error_code call(F&& f, int attempts);
-  std::error_code read_input(std::uint16_t addr, int count, std::uint16_t* out);
-  std::error_code read_holding(std::uint16_t addr, int count, std::uint16_t* out);
-  std::error_code write(const tt::RegisterWrite& w, int attempts);
+  /// One read request of any area (registers, or 0/1 per bit).
+  std::error_code read(const protocols::desc::Read& r, std::vector<std::uint16_t>& out,
+                       int attempts);
+  std::error_code write(const protocols::desc::Write& w, int attempts);
+  std::error_code read_blocks(const std::vector<protocols::desc::BlockRead>& blocks);
   std::error_code read_axis(int axis, AxisState& out);
   std::error_code read_system(tt::SystemStatus& out);
   std::error_code read_all(TableTelemetry& out);
-  std::error_code read_holding_block(int axis, tt::AxisHolding& out);
-  /// Reads `axis` after a command until its SAMPLE_COUNTER shows a controller update that began
+  /// Re-reads the blocks of `axis` read at connect (its settings) and refreshes settings_.
+  std::error_code read_settings(int axis);
+  /// The reading as the rig's telemetry types.
+  [[nodiscard]] AxisState axis_state(int axis);
+  [[nodiscard]] tt::SystemStatus system_state() const;
+  void refresh_settings(int axis);
+  /// Reads `axis` after a command until its counter shows a controller update that began
   /// after the command's last write (bounded by confirm_reads).
   /// `first` (optional) gets the counter of the first read: any later one is newer than the write.
   std::error_code read_back(int axis, AxisState& out, std::uint32_t* first = nullptr);
-  /// Raises `bits` on top of `base` at `address` and releases them after the read-back. The
-  /// register is read first: a bit already high (left so by another client, or by a release
-  /// that never arrived) is lowered before, so the table always sees a rising edge.
-  std::error_code pulse(std::uint16_t address, std::uint16_t base, std::uint16_t bits, int attempts,
-                        int read_axis_no, CommandResult& r, std::uint32_t* first = nullptr);
+  /// The word the control's register holds with our level bits (0 for a coil).
+  [[nodiscard]] std::uint16_t level_word(int control, int axis) const;
+  void set_level(int control, int axis, bool on);
+  [[nodiscard]] bool level(int control, int axis) const;
+  /// Pulses the edge control `control` on top of the level bits kept, and releases it after the
+  /// read-back (of `read_axis_no`, or the table's status for 0). The control's register is read
+  /// first: a bit already high (left so by another client, or by a release that never arrived)
+  /// is lowered before, so the table always sees a rising edge.
+  std::error_code pulse(int control, int axis, int attempts, int read_axis_no, CommandResult& r,
+                        std::uint32_t* first = nullptr);
+  /// Raises (or lowers) a level control and keeps it.
+  std::error_code raise(int control, int axis, bool on, int attempts, CommandResult& r);
+  /// The writes of a command (the plan's), in order.
+  std::error_code send_writes(const protocols::desc::CommandPlan& plan, int attempts,
+                              CommandResult& r);
   MotionTicket ticket_base(int axis, MotionTicket::Goal goal, tt::Mode mode) const;
   [[nodiscard]] int read_attempts() const noexcept { return 1 + opt_.read_retries; }
+  [[nodiscard]] int confirm_reads() const noexcept;
   /// Writes the next HEARTBEAT value (one attempt).
   std::error_code write_heartbeat(int attempts);
   /// Before any request: a heartbeat when a quarter of the table's watchdog has passed since the
   /// last one, so a slow link (every reply late, but within the timeout) or a long command
   /// sequence never lets the watchdog trip between two polls.
   void keep_alive();
+  /// Stops one axis (its stop command: STOP edge, or MODE off and the level GO released).
+  std::error_code stop_axis(int axis, CommandResult& r, std::uint32_t* first);
+  /// The table's stop of every axis: its stop_all command, or each axis's stop without one.
+  std::error_code stop_every_axis(CommandResult& r);
 
   TurntableEndpoint ep_;
   TurntableOptions opt_;
+  std::shared_ptr<const devices::TableMap> map_;
+  protocols::desc::TableCodec codec_;
+  protocols::desc::PollSchedule schedule_;
+  devices::TableReading reading_;  // every block as last read
   _modbus* ctx_ = nullptr;
-  // Level bits of the control words as last written; pulses (GO, STOP...) are raised on top and
-  // released, so a command never clears ENABLE or REQUEST_REMOTE by accident.
-  std::uint16_t sys_control_ = 0;
-  std::array<std::uint16_t, tt::kAxisCount> axis_control_{};
-  std::array<tt::AxisHolding, tt::kAxisCount> holding_{};  // user limits as the table holds them
+  // Level controls as last written, by (control register, axis): pulses (GO, STOP...) are
+  // raised on top and released, so a command never clears ENABLE or REQUEST_REMOTE by accident.
+  std::map<std::pair<int, int>, std::uint16_t> levels_;
+  // What limits and tolerances the axis holds (from its registers, or as last set when the
+  // table has none), in the shape the demand check takes.
+  std::array<tt::AxisHolding, tt::kAxisCount> settings_{};
+  std::array<bool, tt::kAxisCount> limits_set_{};
+  // The counter unwrapped to 32 bits (a 16-bit PLC cycle counter wraps every 65536 updates).
+  std::array<std::optional<std::uint64_t>, tt::kAxisCount> counter_raw_{};
+  std::array<std::uint32_t, tt::kAxisCount> counter_{};
   // The absolute target of the last position command sent on each axis (a relative step adds to
   // it while the axis holds it, as the controller does); cleared by any other command.
   std::array<std::optional<double>, tt::kAxisCount> last_target_{};
+  // The mode last commanded, for a table that does not report its mode.
+  std::array<tt::Mode, tt::kAxisCount> last_mode_{};
   std::uint64_t serial_ = 0;  // accepted commands, for MotionTicket::serial
   std::chrono::milliseconds keepalive_{0};                 // watchdog / 4; 0: the watchdog is off
   std::chrono::steady_clock::time_point last_heartbeat_{};

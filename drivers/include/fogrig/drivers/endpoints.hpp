@@ -3,6 +3,7 @@
 /// (rig/cli/context.hpp). Plain data; the fakes ignore it.
 #include <chrono>
 #include <cstdint>
+#include <memory>
 #include <optional>
 #include <string>
 #include <string_view>
@@ -11,6 +12,10 @@
 #include "fogrig/protocols/turntable_map.hpp"
 #include "fogrig/drivers/host_port.hpp"
 #include "fogrig/drivers/units.hpp"
+
+namespace fogrig::devices {
+struct TableMap;  // devices/table_map.hpp: a loaded table map description
+}
 
 namespace fogrig::drivers {
 
@@ -48,6 +53,10 @@ struct TurntableEndpoint {
 
 /// How the turntable driver behaves on its link.
 struct TurntableOptions {
+  /// The table's register map (docs/devices.md, "Table maps"); null: the shipped fogrig-v1.
+  std::shared_ptr<const devices::TableMap> map;
+  /// The 32-bit word order of the default map (fogrig-v1 only: a description fixes its own word
+  /// orders, so this is ignored when `map` is given).
   protocols::turntable::WordOrder word_order = protocols::turntable::WordOrder::abcd;
   /// libmodbus's response (and byte) timeout: the hard bound of every blocking call.
   std::chrono::milliseconds response_timeout{200};

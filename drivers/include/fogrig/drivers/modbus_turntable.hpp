@@ -1,13 +1,15 @@
 #pragma once
-/// The real turntable: register map v1 (docs/protocols.md §2) over Modbus TCP or RTU through
-/// libmodbus. Part of fogrig::drivers (only the executable links it); the rig sees Turntable.
+/// The real turntable: any table map description (TurntableOptions::map, docs/devices.md; the
+/// default is register map v1, docs/protocols.md §2) over Modbus TCP or RTU through libmodbus,
+/// encoded and decoded by protocols::desc::TableCodec. Part of fogrig::drivers (only the
+/// executable links it); the rig sees Turntable.
 ///
 ///     strand (io_context thread)                 worker thread (one per table)
 ///     ---------------------------                -----------------------------
 ///     async_set_rate ---- post(job) ------------> check limits, FC16 demand, GO,
 ///                                                 read back, release GO (blocking libmodbus)
 ///     handler(ec) <------ post(result) ---------- errno captured here
-///     poll timer (50 Hz) - post(poll) ----------> heartbeat?, FC04 x (1 + 3 axes)
+///     poll timer (50 Hz) - post(poll) ----------> heartbeat?, the map's polled blocks
 ///     events, telemetry <- post(result) --------+
 ///     reconnect timer (backoff) - post(connect) -> connect, read actual state
 ///
