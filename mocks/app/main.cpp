@@ -31,6 +31,9 @@ int main(int argc, char** argv) {
           ->check(CLI::Validator(fogrig::input::number_check({.low = 0.0, .high = 1e6}),
                                  "in [0, 1000000]"));
   app.add_option("--truth", o.truth_path, "write the truth log CSV here");
+  app.add_option("--table-device", o.table_device,
+                 "serve this table map description (a shipped name or a file; docs/devices.md) "
+                 "instead of map v1");
   app.add_option("--log-level", o.log_level, "stderr log level")
       ->check(CLI::IsMember({"trace", "debug", "info", "warn", "error", "off"}));
   try {

@@ -78,7 +78,17 @@ bool send_all(int fd, std::span<const std::uint8_t> b) {
 
 // The PDU length a request of one of the map's functions has, from its function code (FC16:
 // and its byte count); nullopt for another function, whose length only the MBAP header gives.
-std::optional<std::size_t> expected_pdu_length(std::span<const std::uint8_t> pdu) {
+std::optional<std::size_t> expected_pdu_length(std::span<const std::uint8_t> pdu, bool bits) {
+  if (bits) switch (pdu[0]) {
+      case 0x01:  // FC01, FC02, FC05: function, address, quantity or value
+      case 0x02:
+      case 0x05:
+        return 5;
+      case 0x0F:  // FC15: function, address, quantity, byte count, data
+        return pdu.size() >= 6 ? std::optional<std::size_t>(6u + pdu[5]) : std::nullopt;
+      default:
+        break;
+    }
   switch (pdu[0]) {
     case 0x03:  // FC03, FC04, FC06: function, address, quantity or value
     case 0x04:
@@ -247,8 +257,9 @@ void TcpServer::serve(Connection& c) {
     if (io == Io::stopped || io == Io::closed) break;  // stopping, or closed / reset
     const std::span<const std::uint8_t> pdu(q.data() + 7, framing_error ? 0 : length - 1);
     if (io == Io::ok && !framing_error) {
-      const auto expected = expected_pdu_length(pdu);
-      framing_error = (pdu[0] == 0x10 && !expected) || (expected && *expected != pdu.size());
+      const auto expected = expected_pdu_length(pdu, slave_.bit_functions());
+      framing_error = ((pdu[0] == 0x10 || (pdu[0] == 0x0F && slave_.bit_functions())) && !expected) ||
+                      (expected && *expected != pdu.size());
     }
     if (io == Io::timeout || framing_error) {
       ++slave_.stats().framing_errors;
@@ -262,7 +273,7 @@ void TcpServer::serve(Connection& c) {
       break;
     }
     idle_since = Clock::now();
-    if (unit != protocols::turntable::kUnitId && unit != 0xFF) continue;  // another unit's
+    if (unit != slave_.unit_id() && unit != 0xFF) continue;  // another unit's
     const auto res = slave_.process(pdu, idle_since);
     if (!res.send) {
       ++slave_.stats().dropped;
@@ -317,7 +328,7 @@ void RtuServer::handle_frame(std::span<const std::uint8_t> frame) {
     ++slave_.stats().crc_errors;
     return;  // a slave ignores a frame with a bad CRC
   }
-  if (address != protocols::turntable::kUnitId && address != 0) return;  // another slave's
+  if (address != slave_.unit_id() && address != 0) return;  // another slave's
   const auto res = slave_.process(*pdu, Clock::now());
   if (address == 0) return;  // broadcast: executed, never answered
   if (!res.send) {
@@ -328,7 +339,7 @@ void RtuServer::handle_frame(std::span<const std::uint8_t> frame) {
     ++slave_.stats().delayed;
     if (stop_.wait_for(res.delay)) return;
   }
-  const auto adu = mb::rtu_adu(protocols::turntable::kUnitId, ModbusSlave::response_pdu(res));
+  const auto adu = mb::rtu_adu(static_cast<std::uint8_t>(slave_.unit_id()), ModbusSlave::response_pdu(res));
   std::size_t off = 0;
   const auto deadline = Clock::now() + std::chrono::milliseconds(500);
   while (off < adu.size() && link_.connected() && Clock::now() < deadline) {

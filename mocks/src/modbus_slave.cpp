@@ -111,6 +111,31 @@ ModbusSlave::Result ModbusSlave::process(std::span<const std::uint8_t> pdu,
     ++stats_.injected;
     return res;
   }
+  if (front_) {
+    const auto parsed = protocols::desc::parse_server_request(pdu);
+    if (const auto* e = std::get_if<mb::Exception>(&parsed)) {
+      res.exception = static_cast<std::uint8_t>(*e);
+      ++stats_.exceptions;
+      return res;
+    }
+    const auto& req = std::get<protocols::desc::ServerRequest>(parsed);
+    if (const auto e = front_->check(req)) {
+      res.exception = static_cast<std::uint8_t>(*e);
+      ++stats_.exceptions;
+      return res;
+    }
+    std::lock_guard lock(bench_.mutex());
+    bench_.advance_to(clock_.sim_s(now), now);
+    auto data = front_->execute(req, bench_.table(), now);
+    if (!data) {  // a value the controller refuses (a NaN limit, say)
+      res.exception = static_cast<std::uint8_t>(mb::Exception::illegal_data_value);
+      ++stats_.exceptions;
+      return res;
+    }
+    res.registers = std::move(*data);
+    res.described = req;
+    return res;
+  }
   const auto parsed = mb::parse_request(pdu);
   if (const auto* e = std::get_if<mb::Exception>(&parsed)) {
     res.exception = static_cast<std::uint8_t>(*e);
@@ -152,7 +177,18 @@ ModbusSlave::Result ModbusSlave::process(std::span<const std::uint8_t> pdu,
   return res;
 }
 
+void ModbusSlave::serve_description(std::shared_ptr<const devices::TableMap> map) {
+  front_ = std::make_unique<DescribedFront>(std::move(map));
+  std::lock_guard lock(bench_.mutex());
+  front_->attach(bench_.table(), std::chrono::steady_clock::now());
+}
+
+int ModbusSlave::unit_id() const noexcept {
+  return front_ ? front_->unit_id() : protocols::turntable::kUnitId;
+}
+
 mb::Bytes ModbusSlave::response_pdu(const Result& r) {
+  if (r.exception == 0 && r.described) return protocols::desc::response_pdu(*r.described, r.registers);
   if (r.exception != 0 || !r.request) return mb::exception_pdu(r.function, r.exception);
   const mb::Request& q = *r.request;
   switch (q.function) {

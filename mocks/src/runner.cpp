@@ -24,6 +24,7 @@
 #include "fogrig/mocks/control.hpp"
 #include "fogrig/mocks/fog_streamer.hpp"
 #include "fogrig/mocks/modbus_servers.hpp"
+#include "fogrig/devices/description.hpp"
 #include "fogrig/mocks/modbus_slave.hpp"
 #include "fogrig/mocks/sim_clock.hpp"
 #include "fogrig/mocks/truth_log.hpp"
@@ -253,6 +254,25 @@ int run_mock(const RunOptions& opt) {
   b.clock = std::make_unique<SimClock>(start, b.cfg.speed);
   b.bench = std::make_unique<Bench>(b.cfg, start);
   b.slave = std::make_unique<ModbusSlave>(*b.bench, *b.clock, b.mb_faults, b.mb_stats);
+  if (!opt.table_device.empty()) {
+    // docs/mock.md "Serving a description": the description's registers over the same physics.
+    try {
+      auto loaded = devices::load_description(opt.table_device);
+      for (const auto& d : loaded.diagnostics)
+        std::fprintf(stderr, "fogrig-mock: %s\n", devices::format_diagnostic(d, opt.table_device).c_str());
+      if (!loaded.ok()) return 2;
+      if (!loaded.description->table) {
+        std::fprintf(stderr, "fogrig-mock: --table-device %s: a %s description, not a table map\n",
+                     opt.table_device.c_str(),
+                     std::string(devices::to_string(loaded.description->kind)).c_str());
+        return 2;
+      }
+      b.slave->serve_description(loaded.description->table);
+    } catch (const std::system_error& e) {
+      std::fprintf(stderr, "fogrig-mock: --table-device %s: %s\n", opt.table_device.c_str(), e.what());
+      return 2;
+    }
+  }
   apply_initial_faults(b);
   try {
     if (!opt.truth_path.empty()) b.truth = std::make_unique<TruthLog>(opt.truth_path);

@@ -10,7 +10,7 @@ target_include_directories(fogrig_drivers_tests PRIVATE ${PROJECT_SOURCE_DIR}/dr
 # loopback table, `fogrig gyro stream` on a pty, and everything against fogrig-mock.
 fogrig_add_tests(fogrig_drivers_integration_tests LABEL integration TIMEOUT 120
   SOURCES test_table.cpp pymodbus_peer_test.cpp cli_tools_test.cpp mock_bench_test.cpp
-  LIBS fogrig::drivers fogrig::protocols PkgConfig::MODBUS
+  LIBS fogrig::drivers fogrig::protocols fogrig::devices PkgConfig::MODBUS
   DEPENDS fogrig fogrig-mock)
 
 # The real bench (rig preset): read-only checks, skipped unless FOGRIG_GYRO_PORT /

@@ -16,6 +16,7 @@
 #include <vector>
 
 #include "async_test_util.hpp"
+#include "fogrig/devices/description.hpp"
 #include "fogrig/drivers/modbus_turntable.hpp"
 #include "fogrig/drivers/serial_gyroscope.hpp"
 #include "process.hpp"
@@ -156,6 +157,73 @@ TEST_F(MockTable, RtuOnTheMockPty) {
   ASSERT_TRUE(run_until(
       io, [&] { return saw(TKind::at_rate, 1); }, 20s));
   EXPECT_NEAR(t->telemetry().axis(1).rate().value, -5.0, 0.01);
+}
+
+// Issue 19: the driver on a described map against fogrig-mock serving the same description:
+// the PLC table over RTU (coils for enable/go/stop, status word in holding registers, CDAB
+// scaled int32, a 16-bit cycle counter, FC16 only), the two-axis table over TCP (unit 17,
+// discrete-input flags, a level RUN bit, its own refusal codes by role).
+TEST_F(MockTable, ThePlcTableDescriptionOverRtu) {
+  Mock mock({"rtu"}, {"--speed", "5", "--table-device", "plc-1axis"});
+  ASSERT_TRUE(mock.ready()) << mock.log();
+  drv::TurntableOptions o;
+  o.map = fogrig::devices::shipped_table("plc-1axis");
+  auto ep = drv::TurntableEndpoint::rtu(mock.rtu());
+  ep.unit_id = o.map->modbus.unit_id;
+  auto t = connect(ep, o);
+  EXPECT_DOUBLE_EQ(t->telemetry().axis(1).factory_rate_max().value, 200.0);  // its [limits]
+  ASSERT_FALSE(wait(io, [&](auto d) { t->async_enable(1, true, d); }));
+  EXPECT_TRUE(t->telemetry().axis(1).enabled());
+  ASSERT_FALSE(wait(io, [&](auto d) { t->async_set_rate(1, DegPerSec{-12.5}, DegPerSec2{50}, d); }));
+  ASSERT_TRUE(run_until(
+      io, [&] { return saw(TKind::at_rate, 1); }, 20s));
+  EXPECT_NEAR(t->telemetry().axis(1).rate().value, -12.5, 0.002);  // 0.001 deg/s counts
+  const auto ticket = t->last_command(1);
+  ASSERT_TRUE(ticket.has_value());
+  EXPECT_TRUE(drv::confirms(*ticket, t->telemetry().axis(1)));
+  // Over the table's own limit: refused by the driver, nothing sent; axis 2 does not exist.
+  EXPECT_EQ(wait(io, [&](auto d) { t->async_set_rate(1, DegPerSec{250}, std::nullopt, d); }),
+            fogrig::make_refusal(tt::RejectCode::rate_over_limit));
+  EXPECT_EQ(wait(io, [&](auto d) { t->async_enable(2, true, d); }),
+            std::make_error_code(std::errc::invalid_argument));
+  ASSERT_FALSE(wait(io, [&](auto d) { t->async_stop(1, d); }));
+  ASSERT_TRUE(run_until(
+      io, [&] { return drv::confirms(*t->last_command(1), t->telemetry().axis(1)); }, 20s));
+  EXPECT_NEAR(t->telemetry().axis(1).rate().value, 0.0, 1e-9);
+}
+
+TEST_F(MockTable, TheDualAxisTableDescriptionOverTcp) {
+  Mock mock({"tcp"}, {"--speed", "5", "--table-device", "dual-axis"});
+  ASSERT_TRUE(mock.ready()) << mock.log();
+  drv::TurntableOptions o;
+  o.map = fogrig::devices::shipped_table("dual-axis");
+  auto ep = drv::TurntableEndpoint::tcp("127.0.0.1", mock.port());
+  ep.unit_id = o.map->modbus.unit_id;
+  auto t = connect(ep, o);
+  EXPECT_TRUE(t->telemetry().system.has(tt::sys_status::REMOTE));
+  ASSERT_FALSE(wait(io, [&](auto d) { t->async_enable(1, true, d); }));
+  ASSERT_FALSE(wait(io, [&](auto d) { t->async_set_rate(1, DegPerSec{30}, DegPerSec2{100}, d); }));
+  ASSERT_TRUE(run_until(
+      io, [&] { return saw(TKind::at_rate, 1); }, 20s));
+  EXPECT_NEAR(t->telemetry().axis(1).rate().value, 30.0, 0.01);
+  // A new demand while the level RUN is high is followed.
+  ASSERT_FALSE(wait(io, [&](auto d) { t->async_set_rate(1, DegPerSec{-10}, DegPerSec2{100}, d); }));
+  ASSERT_TRUE(run_until(
+      io, [&] { return drv::confirms(*t->last_command(1), t->telemetry().axis(1)); }, 20s));
+  EXPECT_NEAR(t->telemetry().axis(1).rate().value, -10.0, 0.01);
+  // The table's refusal, read by its own code (DISABLED = 2, role not_enabled).
+  EXPECT_EQ(
+      wait(io, [&](auto d) { t->async_move_to(2, Deg{30}, DegPerSec{20}, DegPerSec2{50}, d); }),
+      fogrig::make_reject_error(tt::RejectCode::not_enabled));
+  ASSERT_FALSE(wait(io, [&](auto d) { t->async_enable(2, true, d); }));
+  ASSERT_FALSE(
+      wait(io, [&](auto d) { t->async_move_to(2, Deg{30}, DegPerSec{20}, DegPerSec2{50}, d); }));
+  ASSERT_TRUE(run_until(
+      io, [&] { return saw(TKind::in_position, 2); }, 20s));
+  EXPECT_NEAR(t->telemetry().axis(2).total_angle().value, 30.0, 0.02);
+  ASSERT_FALSE(wait(io, [&](auto d) { t->async_stop_all(d); }));
+  ASSERT_TRUE(run_until(
+      io, [&] { return !t->telemetry().any_moving() && polls > 0; }, 20s));
 }
 
 TEST_F(MockTable, ReconnectsAfterTheMockDropsTheConnection) {

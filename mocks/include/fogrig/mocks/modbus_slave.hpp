@@ -7,6 +7,7 @@
 #include <atomic>
 #include <chrono>
 #include <cstdint>
+#include <memory>
 #include <mutex>
 #include <optional>
 #include <span>
@@ -14,7 +15,9 @@
 #include <vector>
 
 #include "fogrig/mocks/bench.hpp"
+#include "fogrig/mocks/described_front.hpp"
 #include "fogrig/mocks/sim_clock.hpp"
+#include "fogrig/protocols/described_table.hpp"
 #include "fogrig/protocols/modbus_adu.hpp"
 
 namespace fogrig::mocks {
@@ -70,7 +73,9 @@ class ModbusSlave {
     std::optional<protocols::modbus::Request> request;  ///< set when executed
     std::uint8_t function = 0;                          ///< function code of the request
     std::uint8_t exception = 0;                         ///< exception code to answer (0 = none)
-    std::vector<std::uint16_t> registers;               ///< FC03/FC04 data
+    std::vector<std::uint16_t> registers;               ///< FC03/FC04 data (FC01/02: bits)
+    /// Set when executed by a described front end (`--table-device`): the request as it decoded it.
+    std::optional<protocols::desc::ServerRequest> described;
     bool send = true;
     std::chrono::milliseconds delay{0};
   };
@@ -84,7 +89,17 @@ class ModbusSlave {
 
   [[nodiscard]] ModbusStats& stats() noexcept { return stats_; }
 
+  /// Serves a table map description instead of map v1 (`fogrig-mock --table-device`): its
+  /// addresses, areas and unit id. Before the servers start. The bench must outlive it.
+  void serve_description(std::shared_ptr<const devices::TableMap> map);
+  /// The unit id (slave address) this table answers to.
+  [[nodiscard]] int unit_id() const noexcept;
+  /// Whether the bit functions (FC01/02/05/15) are served (a described map with coils or
+  /// discrete inputs): the servers then frame them too.
+  [[nodiscard]] bool bit_functions() const noexcept { return front_ != nullptr; }
+
  private:
+  std::unique_ptr<DescribedFront> front_;
   Bench& bench_;
   const SimClock& clock_;
   ModbusFaults& faults_;

@@ -14,6 +14,7 @@ struct RunOptions {
   std::string fog_link;     ///< symlink path of the FOG pty, empty = none
   std::string config_path;  ///< TOML, empty = defaults
   std::string truth_path;   ///< CSV, empty = no truth log
+  std::string table_device;  ///< table map description (shipped name or file), empty = map v1
   std::optional<std::uint64_t> seed;
   std::optional<double> speed;
   std::optional<double> idle_timeout_s;  ///< --idle-timeout: overrides modbus.idle_timeout_s
