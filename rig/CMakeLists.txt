@@ -28,6 +28,7 @@ target_sources(fogrig_rig PRIVATE
   plan/expand.cpp
   plan/checks/kinematics.cpp
   plan/checks/devices.cpp
+  plan/checks/table_device.cpp
   plan/checks/filters.cpp
   plan/timeline.cpp
   store/schema.cpp

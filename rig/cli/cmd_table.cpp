@@ -8,6 +8,7 @@
 #include <vector>
 
 #include "async_run.hpp"
+#include "fogrig/devices/description.hpp"
 #include "cli.hpp"
 #include "context.hpp"
 
@@ -26,22 +27,31 @@ struct LinkArgs {
   int stop_bits = 1;
   std::string word_order = "abcd";
   int timeout_ms = 500;
+  std::string table_device;  ///< --table-device: a table map description (docs/devices.md)
+  CLI::Option* baud_opt = nullptr;
+  CLI::Option* parity_opt = nullptr;
+  CLI::Option* stop_bits_opt = nullptr;
+  CLI::Option* word_order_opt = nullptr;
 };
 
 void add_link_args(CLI::App& sub, LinkArgs& a) {
   auto* tcp = sub.add_option("--tcp", a.tcp, "Modbus TCP: HOST:PORT");
   auto* rtu = sub.add_option("--rtu", a.rtu, "Modbus RTU: serial device (e.g. /dev/ttyUSB0)");
   tcp->excludes(rtu);
-  sub.add_option("--baud", a.baud, "RTU baud rate")->capture_default_str();
-  sub.add_option("--parity", a.parity, "RTU parity: E, N or O")
-      ->check(CLI::IsMember({"E", "N", "O"}))
-      ->capture_default_str();
-  sub.add_option("--stop-bits", a.stop_bits, "RTU stop bits")
-      ->check(CLI::IsMember({1, 2}))
-      ->capture_default_str();
-  sub.add_option("--word-order", a.word_order, "32-bit word order of the table: abcd or cdab")
-      ->check(CLI::IsMember({"abcd", "cdab", "ABCD", "CDAB"}))
-      ->capture_default_str();
+  a.baud_opt = sub.add_option("--baud", a.baud, "RTU baud rate")->capture_default_str();
+  a.parity_opt = sub.add_option("--parity", a.parity, "RTU parity: E, N or O")
+                     ->check(CLI::IsMember({"E", "N", "O"}))
+                     ->capture_default_str();
+  a.stop_bits_opt = sub.add_option("--stop-bits", a.stop_bits, "RTU stop bits")
+                        ->check(CLI::IsMember({1, 2}))
+                        ->capture_default_str();
+  a.word_order_opt =
+      sub.add_option("--word-order", a.word_order, "32-bit word order of the table: abcd or cdab")
+          ->check(CLI::IsMember({"abcd", "cdab", "ABCD", "CDAB"}))
+          ->capture_default_str();
+  sub.add_option("--table-device", a.table_device,
+                 "Table map description: a shipped name or a file (docs/devices.md; default "
+                 "fogrig-v1); it fixes the unit id, word orders and, unless given, the RTU settings");
   sub.add_option("--timeout-ms", a.timeout_ms, "Modbus response timeout [ms]")
       ->check(CLI::Range(10, 60000))
       ->capture_default_str();
@@ -73,6 +83,9 @@ std::string refusal_remedy(std::error_code ec, int axis) {
 class Session {
  public:
   Session(Context& ctx, const LinkArgs& a, bool poll) {
+    std::shared_ptr<const devices::TableMap> map;
+    if (!a.table_device.empty()) map = load_map(a.table_device);
+    axes_ = map ? map->axes : tt::kAxisCount;
     drivers::TurntableEndpoint ep;
     if (!a.tcp.empty()) {
       try {
@@ -86,11 +99,23 @@ class Session {
       ep.baud = a.baud;
       ep.parity = a.parity[0];
       ep.stop_bits = a.stop_bits;
+      if (map) {  // the description's serial settings, unless given
+        if (a.baud_opt->count() == 0) ep.baud = map->modbus.rtu_baud;
+        if (a.parity_opt->count() == 0) ep.parity = map->modbus.rtu_parity;
+        if (a.stop_bits_opt->count() == 0) ep.stop_bits = map->modbus.rtu_stop_bits;
+      }
     } else {
       throw Failure(kExitUsage, "give the table's link: --tcp HOST:PORT or --rtu DEV");
     }
     drivers::TurntableOptions o;
     o.word_order = *tt::parse_word_order(a.word_order);
+    if (map) {
+      ep.unit_id = map->modbus.unit_id;
+      o.map = map;
+      if (a.word_order_opt->count() > 0)
+        std::fprintf(stderr, "fogrig table: note: --word-order is ignored: the description '%s' "
+                             "fixes the word order of every register\n", map->name.c_str());
+    }
     o.response_timeout = std::chrono::milliseconds(a.timeout_ms);
     o.poll_period = poll ? 20ms : 0ms;
     o.reconnect = false;  // one-shot tool: a lost link is an error, not something to wait out
@@ -107,6 +132,8 @@ class Session {
   }
 
   Turntable& table() { return *table_; }
+  /// The table's axes (its description's; 3 for fogrig-v1).
+  [[nodiscard]] int axes() const noexcept { return axes_; }
   boost::asio::io_context& io() { return io_; }
 
   /// Runs one operation; a failure ends the command with the table's verdict (and, for a
@@ -161,8 +188,26 @@ class Session {
   }
   static std::string describe_event(const drivers::TableEvent& e) { return drivers::describe(e); }
 
+  static std::shared_ptr<const devices::TableMap> load_map(const std::string& spec) {
+    devices::LoadResult r;
+    try {
+      r = devices::load_description(spec);
+    } catch (const std::system_error& e) {
+      throw Failure(kExitUsage, "--table-device " + spec + ": " + e.what());
+    }
+    for (const auto& d : r.diagnostics)
+      std::fprintf(stderr, "%s\n", devices::format_diagnostic(d, spec).c_str());
+    if (!r.ok()) throw Failure(kExitUsage, "--table-device " + spec + ": not a valid description");
+    if (!r.description->table)
+      throw Failure(kExitUsage, "--table-device " + spec + ": a " +
+                                    std::string(devices::to_string(r.description->kind)) +
+                                    " description, not a table map");
+    return r.description->table;
+  }
+
   boost::asio::io_context io_;
   std::unique_ptr<Turntable> table_;
+  int axes_ = tt::kAxisCount;
   std::string where_;
   std::chrono::milliseconds op_limit_{};
   std::string failure_;
@@ -188,7 +233,7 @@ nlohmann::json axis_json(const drivers::AxisState& a) {
           {"sample_counter", a.raw.sample_counter}};
 }
 
-void print_status(const drivers::TableTelemetry& t, bool json) {
+void print_status(const drivers::TableTelemetry& t, bool json, int axes) {
   if (json) {
     nlohmann::json j;
     j["system"] = {{"status", t.system.sys_status},
@@ -198,11 +243,13 @@ void print_status(const drivers::TableTelemetry& t, bool json) {
                    {"heartbeat_echo", t.system.heartbeat_echo},
                    {"uptime_s", t.system.uptime_s}};
     j["axes"] = nlohmann::json::array();
-    for (const auto& a : t.axes) j["axes"].push_back(axis_json(a));
+    for (const auto& a : t.axes)
+      if (a.axis <= axes) j["axes"].push_back(axis_json(a));
     std::printf("%s\n", j.dump(2).c_str());
     return;
   }
   for (const auto& a : t.axes) {
+    if (a.axis > axes) continue;  // an axis the table does not have
     std::printf("axis %d: mode=%s rate_dps=%.4f position_deg=%.6f flags=%s fault=%s reject=%s\n",
                 a.axis, std::string(tt::to_string(a.mode())).c_str(), a.rate().value,
                 a.position().value, tt::status_bits_to_string(a.raw.status).c_str(),
@@ -258,7 +305,7 @@ void add_table_command(CLI::App& app, Context& ctx) {
     sub->add_flag("--json", a->json, "Print JSON instead");
     sub->callback([&ctx, a] {
       Session s(ctx, a->link, false);
-      print_status(s.table().telemetry(), a->json);
+      print_status(s.table().telemetry(), a->json, s.axes());
     });
   }
   {
@@ -355,7 +402,7 @@ void add_table_command(CLI::App& app, Context& ctx) {
         if (a->axis != 0)
           axes.push_back(a->axis);
         else
-          for (int n = 1; n <= tt::kAxisCount; ++n) axes.push_back(n);
+          for (int n = 1; n <= s.axes(); ++n) axes.push_back(n);
         s.wait_confirmed(axes, std::chrono::milliseconds(static_cast<long long>(a->wait_s * 1000)));
         for (const int n : axes)
           std::printf("axis %d: at rest, rate %.4f deg/s\n", n,

@@ -167,6 +167,10 @@ std::string devices_json(const Plan& p) {
                 {"at_rate_tolerance_dps", t.at_rate_tolerance_dps},
                 {"in_position_tolerance_deg", t.in_position_tolerance_deg},
                 {"settle_time_ms", t.settle_time.count()}};
+  if (t.map) {  // `[table] device`: the description's name and where it came from
+    table["description"] = t.map->name;
+    table["description_source"] = t.description;
+  }
   if (t.transport == TableTransport::tcp) {
     table["host"] = t.host;
     table["port"] = t.port;

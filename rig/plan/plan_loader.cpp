@@ -128,6 +128,7 @@ LoadResult Loader::run() {
   if (expanded) {
     detail::check_kinematics(plan_, rep_, have_mounting_, file_start());
     detail::check_gyro(plan_, rep_, gyro_rate_at_);
+    detail::check_table_device(plan_, rep_);
   }
 
   auto& d = rep_.diagnostics();
@@ -263,6 +264,23 @@ void Loader::read_table_link(Section& s) {
   positive("in_position_tolerance_deg", [&](double v) { t.in_position_tolerance_deg = v; });
   int_in("settle_time_ms", 0, 65535,
          [&](std::int64_t v) { t.settle_time = std::chrono::milliseconds(v); });
+  if (auto d = s.string("device")) {
+    // docs/devices.md "Choosing a description": a shipped name, or a file next to the plan or
+    // profile that names it.
+    t.description = d->v;
+    t.description_where = d->where;
+    const auto base = std::filesystem::path(d->where.file).parent_path().string();
+    if (auto map = detail::load_table_description(d->v, base, d->where, rep_, "devices.table: 'device'")) {
+      t.map = std::move(map);
+      if (!s.has("unit_id")) t.unit_id = t.map->modbus.unit_id;
+      if (!s.has("rtu_baud")) t.baud = t.map->modbus.rtu_baud;
+      if (!s.has("rtu_parity")) t.parity = t.map->modbus.rtu_parity;
+      if (!s.has("rtu_stop_bits")) t.stop_bits = t.map->modbus.rtu_stop_bits;
+      if (auto w = s.string("word_order"))
+        rep_.warning(w->where, "devices.table: 'word_order' is ignored: the description '" + d->v +
+                                   "' fixes the word order of every register");
+    }
+  }
 }
 
 void Loader::read_gyro(Section& s) {

@@ -50,8 +50,7 @@ Runner::Impl::Impl(asio::io_context& io, const plan::Plan& p, drivers::Turntable
       signals_(io) {
   if (opt_.speed <= 0.0 || !std::isfinite(opt_.speed))
     throw std::invalid_argument("runner: speed must be > 0");
-  for (int a = 1; a <= tt::kAxisCount; ++a)
-    if (plan_.axis_limits(a).configured) axes_.push_back(a);
+  axes_ = table_axes(plan_);  // limits of axes the table lacks are ignored
 }
 
 store::RunId Runner::Impl::start(std::function<void(const RunOutcome&)> done) {

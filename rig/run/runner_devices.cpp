@@ -52,6 +52,13 @@ void Runner::Impl::connect() {
     tt::AxisLimits lim;
     lim.rate_dps = L.max_rate_dps;
     lim.accel_dps2 = L.max_accel_dps2;
+    // A table whose description gives its own limits: the profile's are at most those (plan
+    // check says so, docs/plans.md "Devices").
+    if (const auto& map = tl.map) {
+      const auto& caps = map->capabilities[static_cast<std::size_t>(a - 1)];
+      if (caps.rate_max_dps) lim.rate_dps = std::min(lim.rate_dps, *caps.rate_max_dps);
+      if (caps.accel_max_dps2) lim.accel_dps2 = std::min(lim.accel_dps2, *caps.accel_max_dps2);
+    }
     if (L.cable_wrap_deg) {
       lim.position_low_deg = L.cable_wrap_deg->first;
       lim.position_high_deg = L.cable_wrap_deg->second;
@@ -66,8 +73,10 @@ void Runner::Impl::connect() {
     ops.push_back([this, a, tol](auto d) { table_.async_set_tolerances(a, tol, std::move(d)); });
   }
   add_enable_ops(ops);
-  ops.push_back(
-      [this](auto d) { table_.async_set_watchdog(plan_.devices.table.watchdog, std::move(d)); });
+  // A table whose description has no watchdog register cannot be given one (plan check notes it).
+  if (!tl.map || tl.map->command(devices::CommandKind::watchdog) != nullptr)
+    ops.push_back(
+        [this](auto d) { table_.async_set_watchdog(plan_.devices.table.watchdog, std::move(d)); });
   ops.push_back([this](auto d) {
     stage_ = "gyro " + plan_.devices.gyro.port + " (start streaming)";
     gyro_.async_activate(std::move(d));

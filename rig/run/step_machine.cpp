@@ -32,11 +32,16 @@ const char* to_string(GapAction a) noexcept {
   return "?";
 }
 
-StepMachine::StepMachine(const plan::Plan& p, std::size_t first_step)
-    : plan_(p), rate_hz_(p.devices.gyro.link.rate_hz), step_index_(first_step) {
+std::vector<int> table_axes(const plan::Plan& p) {
+  std::vector<int> out;
+  const auto& map = p.devices.table.map;
   for (int a = 1; a <= protocols::turntable::kAxisCount; ++a)
-    if (plan_.axis_limits(a).configured) axes_.push_back(a);
+    if (p.axis_limits(a).configured && (!map || a <= map->axes)) out.push_back(a);
+  return out;
 }
+
+StepMachine::StepMachine(const plan::Plan& p, std::size_t first_step)
+    : plan_(p), rate_hz_(p.devices.gyro.link.rate_hz), axes_(table_axes(p)), step_index_(first_step) {}
 
 Commands StepMachine::take() {
   Commands c;

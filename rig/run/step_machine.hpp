@@ -69,6 +69,10 @@ using Commands = std::vector<Command>;
 /// The table as the machine sees it, per axis (index 1..3): whether the telemetry confirms the
 /// command this run last sent on it (drivers::confirms: a controller update after the GO, RATE
 /// at the demand / the position at the target), and whether the axis is faulted.
+/// The axes a run drives: those with limits in the plan that the table has (limits of axes its
+/// description lacks are ignored).
+[[nodiscard]] std::vector<int> table_axes(const plan::Plan& p);
+
 struct TableView {
   std::uint64_t poll = 0;  ///< the telemetry's poll counter
   std::array<bool, 4> confirmed{};

@@ -42,6 +42,7 @@ MockBench::MockBench(const Options& o) {
                                 "--speed", speed,   "--log-level", o.log_level};
   if (!o.config.empty()) args.insert(args.end(), {"--config", o.config});
   if (!o.truth.empty()) args.insert(args.end(), {"--truth", o.truth});
+  if (!o.table_device.empty()) args.insert(args.end(), {"--table-device", o.table_device});
 
   int out[2];
   if (::pipe2(out, O_CLOEXEC) != 0)

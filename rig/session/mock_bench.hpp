@@ -18,6 +18,7 @@ class MockBench {
     double speed = 1.0;
     std::string config;  ///< --config FILE ("" = defaults)
     std::string truth;   ///< --truth FILE ("" = none)
+    std::string table_device;  ///< --table-device SPEC ("" = map v1)
     std::string log_level = "warn";
     std::chrono::milliseconds ready_timeout{20000};
   };

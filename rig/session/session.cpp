@@ -26,6 +26,7 @@ SessionError input_error(const std::string& message) {
 drivers::TurntableOptions table_options(const plan::TableLink& t) {
   drivers::TurntableOptions o;
   o.word_order = t.word_order;
+  o.map = t.map;
   o.response_timeout = t.response_timeout;
   o.poll_period = std::chrono::milliseconds(
       t.poll_hz > 0 ? static_cast<long long>(std::llround(1000.0 / t.poll_hz)) : 0);
@@ -125,6 +126,15 @@ std::unique_ptr<Session> Session::open(plan::Plan p, const SessionOverrides& a,
                    plan_file.c_str(), static_cast<long long>(*a.resume));
   }
 
+  if (!a.table_device.empty()) {
+    bool bad = false;
+    for (const auto& d : plan::use_table_description(p, a.table_device)) {
+      std::fprintf(a.err, "%s\n", plan::format(d).c_str());
+      bad = bad || d.severity == plan::Severity::error;
+    }
+    if (bad) throw input_error("--table-device " + a.table_device + ": the plan does not fit it: nothing was moved");
+  }
+
   // The bench: fogrig-mock (stopped by the destructor whatever happens) or the plan's devices.
   plan::EndpointOverrides ov;
   if (a.mock) {
@@ -133,6 +143,7 @@ std::unique_ptr<Session> Session::open(plan::Plan p, const SessionOverrides& a,
     mo.speed = a.speed;
     mo.config = a.mock_config;
     mo.truth = a.mock_truth;
+    mo.table_device = plan::table_description_argument(p);
     s->mock_ = std::make_unique<MockBench>(mo);
     ov.table_tcp = s->mock_->table_tcp();
     ov.gyro_port = s->mock_->fog_pty();

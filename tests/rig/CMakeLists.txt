@@ -21,7 +21,7 @@ fogrig_add_tests(fogrig_rig_cli_tests LABEL integration TIMEOUT 180
 # run/: `fogrig run` end to end against fogrig-mock (accelerated), faults and SIGKILL; session/:
 # a run's setup (rig::Session) with fake devices and with fogrig-mock.
 fogrig_add_tests(fogrig_rig_run_tests LABEL integration TIMEOUT 120
-  SOURCES cli_run_test.cpp session_test.cpp
+  SOURCES cli_run_test.cpp session_test.cpp cli_table_device_test.cpp
   LIBS fogrig::rig SQLiteCpp nlohmann_json::nlohmann_json
   DEPENDS fogrig fogrig-mock)
 

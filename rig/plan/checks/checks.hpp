@@ -17,4 +17,14 @@ void check_kinematics(Plan& plan, Reporter& rep, bool have_mounting, const Sourc
 /// check_devices(plan), each diagnostic placed at `rate_at` (devices.gyro.rate_hz).
 void check_gyro(const Plan& plan, Reporter& rep, const SourceRef& rate_at);
 
+/// Loads a table map description (`device` = a shipped name or a path relative to `base_dir`);
+/// its problems are errors at `where` ("WHAT = \"X\": FILE:LINE:COLUMN: ..."). Null on error.
+[[nodiscard]] std::shared_ptr<const devices::TableMap> load_table_description(
+    const std::string& spec, const std::string& base_dir, const SourceRef& where, Reporter& rep,
+    const std::string& what);
+/// The plan against its table's description (table_device.cpp, docs/plans.md "Devices"): every
+/// step's axis, mode, rate, acceleration and travel; limits of axes the table lacks are ignored
+/// when no step uses them.
+void check_table_device(const Plan& plan, Reporter& rep);
+
 }  // namespace fogrig::rig::plan::detail

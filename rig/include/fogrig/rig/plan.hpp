@@ -7,12 +7,14 @@
 #include <chrono>
 #include <cstdint>
 #include <map>
+#include <memory>
 #include <optional>
 #include <string>
 #include <utility>
 #include <vector>
 
 #include "fogrig/devices/diagnostics.hpp"
+#include "fogrig/devices/table_map.hpp"
 #include "fogrig/drivers/units.hpp"
 #include "fogrig/filters/analysis/earth_rate.hpp"
 #include "fogrig/protocols/kvh_frame.hpp"
@@ -46,6 +48,11 @@ struct TableLink {
   double at_rate_tolerance_dps = 0.05;         ///< AT_RATE_TOL written to every axis used [deg/s]
   double in_position_tolerance_deg = 0.001;    ///< IN_POS_TOL [deg]
   std::chrono::milliseconds settle_time{500};  ///< SETTLE_MS: how long AT_RATE must hold
+  /// `device`: the table map description as written (a shipped name or a path relative to the
+  /// plan or profile that gives it); "" = the shipped fogrig-v1 (docs/devices.md).
+  std::string description;
+  std::shared_ptr<const devices::TableMap> map;  ///< loaded from `description` (null: fogrig-v1)
+  SourceRef description_where;                   ///< where `device` was given
 };
 
 /// The gyro's serial link and the device configuration to expect (or send, with `configure`).

@@ -84,6 +84,15 @@ void apply_overrides(Plan& plan, const EndpointOverrides& overrides);
 /// after apply_overrides. Diagnostics carry no file position.
 [[nodiscard]] std::vector<Diagnostic> check_devices(const Plan& plan);
 
+/// `--table-device SPEC` (fogrig run): the table map description the run uses instead of the
+/// plan's (a shipped name, or a file relative to the working directory), its unit id and RTU
+/// settings with it, and the plan checked against it. Returns the diagnostics (errors name
+/// `--table-device`); the plan is changed only when there are no errors.
+[[nodiscard]] std::vector<Diagnostic> use_table_description(Plan& plan, const std::string& spec);
+/// What fogrig-mock's `--table-device` needs to serve the plan's table description: the
+/// shipped name, or the file it was loaded from; "" for the default fogrig-v1.
+[[nodiscard]] std::string table_description_argument(const Plan& plan);
+
 /// Parses "HOST:PORT" (IPv4, a name, or "[v6]:port"; drivers::parse_host_port, the one grammar
 /// of endpoints: fogrig/drivers/host_port.hpp); nullopt when malformed or port is 0.
 [[nodiscard]] std::optional<std::pair<std::string, std::uint16_t>> parse_host_port(
