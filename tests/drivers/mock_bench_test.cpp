@@ -370,6 +370,41 @@ TEST(MockTools, TableStatusAndGyroStream) {
   ASSERT_EQ(r.exit_code, 0) << r.err;
 }
 
+// `fogrig table ... --table-device`: the tools on a described table (the two-axis one, unit 17,
+// discrete-input flags): one line per axis it has, its refusal codes by name, an axis it lacks
+// refused before anything is sent, --word-order noted as ignored.
+TEST(MockTools, TableCommandsOnADescribedTable) {
+  Mock mock({"tcp"}, {"--table-device", "dual-axis"});
+  ASSERT_TRUE(mock.ready()) << mock.log();
+  const auto tcp = "127.0.0.1:" + std::to_string(mock.port());
+  const auto table = [&](std::vector<std::string> args) {
+    args.insert(args.begin(), {bin("fogrig"), "table"});
+    args.insert(args.end(), {"--tcp", tcp, "--table-device", "dual-axis"});
+    return fogrig::test::run(args, 60s);
+  };
+  auto r = table({"rate", "--axis", "2", "10"});
+  EXPECT_EQ(r.exit_code, 1);
+  EXPECT_NE(r.err.find("REJECT NOT_ENABLED"), std::string::npos) << r.err;
+  r = table({"enable", "--axis", "2"});
+  ASSERT_EQ(r.exit_code, 0) << r.err;
+  r = table({"rate", "--axis", "2", "-15", "--accel", "100", "--wait"});
+  ASSERT_EQ(r.exit_code, 0) << r.err;
+  EXPECT_NE(r.out.find("axis 2: AT_RATE -15"), std::string::npos) << r.out;
+  r = table({"status", "--word-order", "cdab"});
+  ASSERT_EQ(r.exit_code, 0) << r.err;
+  EXPECT_NE(r.out.find("axis 2: mode=RATE rate_dps=-15.00"), std::string::npos) << r.out;
+  EXPECT_EQ(r.out.find("axis 3:"), std::string::npos) << r.out;
+  EXPECT_NE(r.err.find("--word-order is ignored"), std::string::npos) << r.err;
+  r = table({"rate", "--axis", "3", "10"});
+  EXPECT_NE(r.exit_code, 0);
+  r = table({"stop", "--all", "--wait"});
+  ASSERT_EQ(r.exit_code, 0) << r.err;
+  EXPECT_NE(r.out.find("axis 2: at rest"), std::string::npos) << r.out;
+  // Without the description the table answers nothing at unit 1.
+  r = fogrig::test::run({bin("fogrig"), "table", "status", "--tcp", tcp, "--timeout-ms", "100"}, 60s);
+  EXPECT_NE(r.exit_code, 0);
+}
+
 // ---- another client on the table, a gyro at an unexpected rate (issue 15 §1-2) --------------
 
 // The "other client" of the README's mbpoll session, on raw libmodbus: it writes and reads what
