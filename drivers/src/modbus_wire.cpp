@@ -106,7 +106,18 @@ Wire::Wire(TurntableEndpoint endpoint, TurntableOptions options)
       map_(effective_map(opt_)),
       codec_(map_),
       schedule_(codec_),
-      reading_(map_) {}
+      reading_(map_) {
+  const auto add = [&](int c) {
+    if (c < 0 || map_->controls[static_cast<std::size_t>(c)].edge) return;
+    if (std::find(motion_levels_.begin(), motion_levels_.end(), c) == motion_levels_.end())
+      motion_levels_.push_back(c);
+  };
+  for (const auto kind : {CommandKind::rate, CommandKind::position, CommandKind::relative_position,
+                          CommandKind::sine, CommandKind::home, CommandKind::profile})
+    if (const auto* c = map_->command(kind)) add(c->go);
+  if (const auto* c = map_->command(CommandKind::stop))
+    for (const int r : c->release) add(r);
+}
 
 Wire::~Wire() {
   close();
@@ -409,7 +420,11 @@ Snapshot Wire::connect_and_read() {
   levels_.clear();
   for (std::size_t c = 0; c < map_->controls.size(); ++c) {
     const auto& ctl = map_->controls[c];
-    if (ctl.edge) continue;
+    // A motion GO found high is not kept: the next write of its register drops it (the axis
+    // stops) rather than arming the next demand.
+    if (ctl.edge || std::find(motion_levels_.begin(), motion_levels_.end(), static_cast<int>(c)) !=
+                        motion_levels_.end())
+      continue;
     for (int row = ctl.per_axis ? 1 : 0; row <= (ctl.per_axis ? map_->axes : 0); ++row) {
       const auto w = reading_.raw(ctl.at.reg, row);
       if (w && codec_.control_on(static_cast<int>(c), static_cast<std::uint16_t>(*w)))
@@ -636,16 +651,33 @@ CommandResult Wire::go(int axis, const tt::AxisHolding& demand, CommandKind kind
       ticket.goal = Goal::running;
       break;
   }
+  // A level GO (the axis follows its demands while it is high) that this command raises is
+  // lowered again when the command is not accepted (refused, faulted, or not read back): left
+  // high, the next demand written would be followed before its own GO.
+  const bool level_go = enc.plan.go >= 0 && !enc.plan.go_edge;
+  const bool was_high = level_go && level(enc.plan.go, axis);
+  const auto restore = [&] {
+    if (level_go && !was_high) {
+      CommandResult ignored;
+      (void)raise(enc.plan.go, axis, false, read_attempts(), ignored);
+      set_level(enc.plan.go, axis, false);
+    }
+  };
   if ((r.ec = send_writes(enc.plan, 1, r))) return r;
   last_mode_[i] = mode;
   std::uint32_t first = 0;
   if (enc.plan.go >= 0 && enc.plan.go_edge) {
     if ((r.ec = pulse(enc.plan.go, axis, 1, axis, r, &first))) return r;
   } else {
-    // A level GO (the axis follows its demands while it is high): raised and kept.
-    if (enc.plan.go >= 0 && (r.ec = raise(enc.plan.go, axis, true, 1, r))) return r;
+    if (level_go && (r.ec = raise(enc.plan.go, axis, true, 1, r))) {
+      restore();
+      return r;
+    }
     AxisState after;
-    if ((r.ec = read_back(axis, after, &first))) return r;
+    if ((r.ec = read_back(axis, after, &first))) {
+      restore();
+      return r;
+    }
     r.after = after;
   }
   // REJECT_CODE and CMD_REJECTED stay set in the controller until a command is accepted
@@ -662,7 +694,10 @@ CommandResult Wire::go(int axis, const tt::AxisHolding& demand, CommandKind kind
   } else if (r.after->faulted()) {
     r.ec = make_fault_error(r.after->fault());
   }
-  if (r.ec) return r;
+  if (r.ec) {
+    restore();
+    return r;
+  }
   last_target_[i] = target;
   ticket.counter = first;
   ticket.serial = ++serial_;
@@ -675,24 +710,51 @@ std::error_code Wire::stop_axis(int axis, CommandResult& r, std::uint32_t* first
   if (!enc.ok()) return not_supported();
   last_target_[static_cast<std::size_t>(axis - 1)].reset();
   last_mode_[static_cast<std::size_t>(axis - 1)] = tt::Mode::off;
-  if (auto ec = send_writes(enc.plan, read_attempts(), r)) return ec;
+  // Every step is tried whatever the one before did (a failed MODE write must not leave RUN
+  // high); the first error is the verdict.
+  std::error_code first_ec;
+  const auto note = [&](std::error_code ec) {
+    if (ec && !first_ec) first_ec = ec;
+  };
+  for (const auto& w : enc.plan.writes) {
+    const auto ec = write(w, read_attempts());
+    if (!ec) r.sent = true;
+    note(ec);
+  }
   bool read = false;
   if (enc.plan.go >= 0) {
     if (enc.plan.go_edge) {
-      if (auto ec = pulse(enc.plan.go, axis, read_attempts(), axis, r, first)) return ec;
-      read = true;
-    } else if (auto ec = raise(enc.plan.go, axis, true, read_attempts(), r)) {
-      return ec;
+      const auto ec = pulse(enc.plan.go, axis, read_attempts(), axis, r, first);
+      read = !ec;
+      note(ec);
+    } else {
+      note(raise(enc.plan.go, axis, true, read_attempts(), r));
     }
   }
-  for (const int c : enc.plan.release)
-    if (auto ec = raise(c, axis, false, read_attempts(), r)) return ec;
+  for (const int c : enc.plan.release) {
+    note(raise(c, axis, false, read_attempts(), r));
+    set_level(c, axis, false);  // never raised again by a later write of its register
+  }
+  if (first_ec) return first_ec;
   if (!read) {
     AxisState after;
     if (auto ec = read_back(axis, after, first)) return ec;
     r.after = after;
   }
   return {};
+}
+
+std::error_code Wire::release_motion(int attempts, CommandResult& r) {
+  std::error_code first_ec;
+  for (const int c : motion_levels_) {
+    const bool per_axis = map_->controls[static_cast<std::size_t>(c)].per_axis;
+    for (int axis = per_axis ? 1 : 0; axis <= (per_axis ? map_->axes : 0); ++axis) {
+      const auto ec = raise(c, axis, false, attempts, r);
+      if (ec && !first_ec) first_ec = ec;
+      set_level(c, axis, false);
+    }
+  }
+  return first_ec;
 }
 
 CommandResult Wire::stop(int axis) {
@@ -727,9 +789,14 @@ CommandResult Wire::request_remote() {
 std::error_code Wire::stop_every_axis(CommandResult& r) {
   const auto enc = codec_.command(CommandKind::stop_all, 0);
   if (enc.ok() && enc.plan.go >= 0) {
-    if (auto ec = send_writes(enc.plan, read_attempts(), r)) return ec;
-    if (enc.plan.go_edge) return pulse(enc.plan.go, 0, read_attempts(), 0, r);
-    return raise(enc.plan.go, 0, true, read_attempts(), r);
+    // STOP_ALL stops the axes, but a level RUN left high would arm the next demand: released
+    // whatever STOP_ALL's outcome.
+    auto ec = send_writes(enc.plan, read_attempts(), r);
+    if (!ec)
+      ec = enc.plan.go_edge ? pulse(enc.plan.go, 0, read_attempts(), 0, r)
+                            : raise(enc.plan.go, 0, true, read_attempts(), r);
+    const auto release_ec = release_motion(read_attempts(), r);
+    return ec ? ec : release_ec;
   }
   // No stop-all in the map: each axis's own stop.
   std::error_code first_ec;
@@ -770,9 +837,11 @@ CommandResult Wire::stop_all(bool tickets) {
 CommandResult Wire::estop() {
   CommandResult r;
   const auto enc = codec_.command(CommandKind::estop, 0);
-  if (enc.ok() && enc.plan.go >= 0)
+  if (enc.ok() && enc.plan.go >= 0) {
     r.ec = pulse(enc.plan.go, 0, read_attempts(), 0, r);
-  else
+    const auto release_ec = release_motion(read_attempts(), r);
+    if (!r.ec) r.ec = release_ec;
+  } else
     r.ec = stop_every_axis(r);  // a table without a software e-stop: the controlled stop
   return r;
 }
@@ -908,11 +977,19 @@ SafetyResult Wire::safety_stop() {
   }
   // The stop could not be confirmed: latch a software e-stop (one attempt per retry budget).
   const auto enc = codec_.command(CommandKind::estop, 0);
-  if (!enc.ok() || enc.plan.go < 0) return s;
+  if (!enc.ok() || enc.plan.go < 0) {
+    CommandResult ignored;
+    (void)release_motion(1, ignored);
+    return s;
+  }
   const auto estop_ec =
       write(codec_.control_write(enc.plan.go, 0, level_word(enc.plan.go, 0), true),
             read_attempts());
   s.estop_sent = !estop_ec;
+  // The motion GO lowered too (one attempt each: the link is failing), so a table whose e-stop
+  // is released later does not follow the last demand again.
+  CommandResult ignored;
+  (void)release_motion(1, ignored);
   return s;
 }
 

@@ -149,6 +149,12 @@ class Wire {
   std::error_code stop_axis(int axis, CommandResult& r, std::uint32_t* first);
   /// The table's stop of every axis: its stop_all command, or each axis's stop without one.
   std::error_code stop_every_axis(CommandResult& r);
+  /// Lowers every motion level GO (a level GO of a motion command, what a stop releases) on
+  /// every axis and forgets it in levels_, best-effort: after STOP_ALL, an e-stop or a stop, a
+  /// RUN left high would let the next demand written (one FC06 of MODE) move the axis. Written
+  /// whatever levels_ says (another client, or an earlier session, may have left it high).
+  /// Returns the first error.
+  std::error_code release_motion(int attempts, CommandResult& r);
 
   TurntableEndpoint ep_;
   TurntableOptions opt_;
@@ -160,6 +166,9 @@ class Wire {
   // Level controls as last written, by (control register, axis): pulses (GO, STOP...) are
   // raised on top and released, so a command never clears ENABLE or REQUEST_REMOTE by accident.
   std::map<std::pair<int, int>, std::uint16_t> levels_;
+  // The level controls that make an axis follow its demands (release_motion()); empty on
+  // fogrig-v1 (edge GO), so its traffic is unchanged.
+  std::vector<int> motion_levels_;
   // What limits and tolerances the axis holds (from its registers, or as last set when the
   // table has none), in the shape the demand check takes.
   std::array<tt::AxisHolding, tt::kAxisCount> settings_{};

@@ -411,9 +411,10 @@ TEST(MockTools, TableCommandsOnADescribedTable) {
 // it likes and leaves the registers as it wrote them.
 class OtherClient {
  public:
-  explicit OtherClient(std::uint16_t port) : c_(modbus_new_tcp("127.0.0.1", port)) {
+  explicit OtherClient(std::uint16_t port, int unit_id = 1)
+      : c_(modbus_new_tcp("127.0.0.1", port)) {
     if (c_ == nullptr) return;
-    modbus_set_slave(c_, 1);
+    modbus_set_slave(c_, unit_id);
     modbus_set_response_timeout(c_, 2, 0);
     ok_ = modbus_connect(c_) == 0;
   }
@@ -448,6 +449,57 @@ class OtherClient {
   modbus_t* c_;
   bool ok_ = false;
 };
+
+// Review of issue 19 (M1, M2): dual-axis's RUN is a level GO (the axis follows its demands while it
+// is high). Left high after a stop-all, a refused command or a safety stop, the next single write
+// of MODE (the first write of the next rate command) set the axis moving at a refused demand.
+// AX_CMD is holding 0x1000 + 0x100 (axis - 1), RUN its bit 0 (drivers/descriptions/tables/dual-axis.toml).
+TEST_F(MockTable, TheDualAxisRunBitIsLowAfterEveryStopAndRefusal) {
+  Mock mock({"tcp"}, {"--speed", "5", "--table-device", "dual-axis"});
+  ASSERT_TRUE(mock.ready()) << mock.log();
+  drv::TurntableOptions o;
+  o.map = fogrig::devices::shipped_table("dual-axis");
+  auto ep = drv::TurntableEndpoint::tcp("127.0.0.1", mock.port());
+  ep.unit_id = o.map->modbus.unit_id;
+  auto t = connect(ep, o);
+  OtherClient m(mock.port(), o.map->modbus.unit_id);
+  ASSERT_TRUE(m.ok());
+  const auto run = [&](int axis) -> std::optional<bool> {
+    const auto w = m.holding(static_cast<std::uint16_t>(0x1000 + 0x100 * (axis - 1)));
+    if (!w) return std::nullopt;
+    return (*w & 1u) != 0;
+  };
+  const auto spin = [&](double dps) {
+    ASSERT_FALSE(wait(io, [&](auto d) { t->async_enable(1, true, d); }));
+    ASSERT_FALSE(wait(io, [&](auto d) { t->async_set_rate(1, DegPerSec{dps}, DegPerSec2{100}, d); }));
+    ASSERT_TRUE(run_until(
+        io, [&] { return drv::confirms(*t->last_command(1), t->telemetry().axis(1)); }, 20s));
+    ASSERT_EQ(run(1), std::optional<bool>(true));
+  };
+  spin(20);
+  ASSERT_FALSE(wait(io, [&](auto d) { t->async_stop_all(d); }));
+  EXPECT_EQ(run(1), std::optional<bool>(false)) << "RUN left high after stop_all";
+  // A refused command (axis 2 not enabled) does not leave RUN high on axis 2.
+  EXPECT_EQ(wait(io, [&](auto d) { t->async_set_rate(2, DegPerSec{10}, DegPerSec2{100}, d); }),
+            fogrig::make_reject_error(tt::RejectCode::not_enabled));
+  EXPECT_EQ(run(2), std::optional<bool>(false)) << "RUN left high after a refusal";
+  // Enabling it later does not start it at the refused demand.
+  ASSERT_FALSE(wait(io, [&](auto d) { t->async_enable(2, true, d); }));
+  const int after_enable = polls;
+  ASSERT_TRUE(run_until(io, [&] { return polls >= after_enable + 5; }, 20s));
+  EXPECT_FALSE(t->telemetry().axis(2).moving());
+  EXPECT_NEAR(t->telemetry().axis(2).rate().value, 0.0, 1e-9);
+  // The safety stop after an error (the next request answered with exception 04).
+  spin(20);
+  ASSERT_TRUE(mock.control("fault exception 4 1"));
+  ASSERT_TRUE(run_until(io, [&] { return saw(TKind::safety_stop); }, 20s));
+  EXPECT_EQ(run(1), std::optional<bool>(false)) << "RUN left high after the safety stop";
+  // The e-stop.
+  ASSERT_FALSE(wait(io, [&](auto d) { t->async_activate(d); }));
+  spin(20);
+  ASSERT_FALSE(wait(io, [&](auto d) { t->async_estop(d); }));
+  EXPECT_EQ(run(1), std::optional<bool>(false)) << "RUN left high after the e-stop";
+}
 
 fogrig::test::RunResult table_cli(const std::string& tcp, std::vector<std::string> args) {
   std::vector<std::string> argv{bin("fogrig"), "table"};
