@@ -1030,6 +1030,16 @@ void TableLoader::check_commands() {
       if (level && g.edge)
         rep_.error(c.where, ctx + ": 'go' = \"" + g.name + "\" must be a level control (it is kept on)");
     };
+    // The driver pulses these (raised, read back, lowered) and sends nothing else for them: a
+    // level e-stop would be latched and released at once, and writes would never be sent.
+    auto need_edge_go = [&](bool writes_allowed) {
+      need_go(false);
+      if (c.go >= 0 && !map_->controls[static_cast<std::size_t>(c.go)].edge)
+        rep_.error(c.where, ctx + ": 'go' = \"" + map_->controls[static_cast<std::size_t>(c.go)].name +
+                                "\" must be an edge control (it is pulsed)");
+      if (!writes_allowed && (!c.writes.empty() || !c.optional.empty()))
+        rep_.error(c.where, ctx + " takes no 'writes' (only its 'go' is sent)");
+    };
     switch (c.kind) {
       case CommandKind::rate: need(Role::demand_rate); break;
       case CommandKind::position:
@@ -1042,8 +1052,8 @@ void TableLoader::check_commands() {
       case CommandKind::remote: need_go(true); break;
       case CommandKind::fault_reset:
       case CommandKind::system_fault_reset:
-      case CommandKind::stop_all:
-      case CommandKind::estop: need_go(false); break;
+      case CommandKind::estop: need_edge_go(false); break;
+      case CommandKind::stop_all: need_edge_go(true); break;
       case CommandKind::stop:
         if (c.go < 0 && c.writes.empty() && c.release.empty())
           rep_.error(c.where, ctx + " does nothing: give 'go', 'writes' or 'release'");

@@ -180,6 +180,42 @@ TEST(TableMapErrors, CommandsAreChecked) {
   EXPECT_TRUE(has(r, "unknown command 'rat'; did you mean 'rate'?")) << text_of(r);
 }
 
+// Review of issue 19 (M3): the driver pulses estop, stop_all and fault_reset and sends no writes
+// for estop and fault_reset; a level e-stop would have been latched and released at once.
+TEST(TableMapErrors, PulsedCommandsNeedAnEdgeControl) {
+  const std::string global = R"(
+[registers]
+SYS = { area = "holding", address = 0 }
+AUX = { area = "holding", address = 1 }
+
+[controls]
+ESTOP = { register = "SYS", bit = 1, kind = "level" }
+HALT  = { register = "SYS", bit = 2, kind = "edge" }
+
+[commands]
+estop = { go = "ESTOP" }
+)";
+  const std::string kEstop = "estop = { go = \"ESTOP\" }";
+  auto r = load(kHead + global + kAxis);
+  EXPECT_FALSE(r.ok());
+  EXPECT_TRUE(has(r, "t.toml:19:9: error: [commands] estop: 'go' = \"ESTOP\" must be an edge control (it is pulsed)"))
+      << text_of(r);
+  auto text = kHead + global + kAxis;
+  text.replace(text.find(kEstop), kEstop.size(), "estop = { go = \"HALT\", writes = [\"AUX\"] }");
+  r = load(text);
+  EXPECT_TRUE(has(r, "t.toml:19:9: error: [commands] estop takes no 'writes' (only its 'go' is sent)"))
+      << text_of(r);
+  text = kHead + global + kAxis;
+  text.replace(text.find(kEstop), kEstop.size(), "stop_all = { go = \"ESTOP\" }");
+  r = load(text);
+  EXPECT_TRUE(has(r, "[commands] stop_all: 'go' = \"ESTOP\" must be an edge control")) << text_of(r);
+  text = kHead + global + kAxis;
+  text.replace(text.find(kEstop), kEstop.size(),
+               "stop_all = { go = \"HALT\", writes = [\"AUX\"] }");
+  r = load(text);
+  EXPECT_TRUE(r.ok()) << text_of(r);
+}
+
 TEST(TableMapErrors, AxesAndBases) {
   auto text = kHead + kAxis;
   text.replace(text.find("base = [0x100, 0x200]"), 21, "base = [0x100]");
