@@ -246,11 +246,21 @@ void Loader::read_table_link(Section& s) {
         set(v->v);
     }
   };
-  int_in("rtu_baud", 1200, 4000000, [&](std::int64_t v) { t.baud = static_cast<unsigned>(v); });
-  if (auto p = s.choice("rtu_parity", {"N", "E", "O"})) t.parity = p->v[0];
+  int_in("rtu_baud", 1200, 4000000, [&](std::int64_t v) {
+    t.baud = static_cast<unsigned>(v);
+    t.baud_given = true;
+  });
+  if (auto p = s.choice("rtu_parity", {"N", "E", "O"})) {
+    t.parity = p->v[0];
+    t.parity_given = true;
+  }
   int_in("rtu_data_bits", 7, 8, [&](std::int64_t v) { t.data_bits = static_cast<int>(v); });
-  int_in("rtu_stop_bits", 1, 2, [&](std::int64_t v) { t.stop_bits = static_cast<int>(v); });
+  int_in("rtu_stop_bits", 1, 2, [&](std::int64_t v) {
+    t.stop_bits = static_cast<int>(v);
+    t.stop_bits_given = true;
+  });
   int_in("unit_id", 1, 247, [&](std::int64_t v) { t.unit_id = static_cast<int>(v); });
+  if (auto u = s.integer("unit_id")) t.unit_id_where = u->where;
   if (auto w = s.choice("word_order", {"abcd", "cdab"}))
     t.word_order = *protocols::turntable::parse_word_order(w->v);
   int_in("response_timeout_ms", 1, 60000,
@@ -272,10 +282,16 @@ void Loader::read_table_link(Section& s) {
     const auto base = std::filesystem::path(d->where.file).parent_path().string();
     if (auto map = detail::load_table_description(d->v, base, d->where, rep_, "devices.table: 'device'")) {
       t.map = std::move(map);
-      if (!s.has("unit_id")) t.unit_id = t.map->modbus.unit_id;
-      if (!s.has("rtu_baud")) t.baud = t.map->modbus.rtu_baud;
-      if (!s.has("rtu_parity")) t.parity = t.map->modbus.rtu_parity;
-      if (!s.has("rtu_stop_bits")) t.stop_bits = t.map->modbus.rtu_stop_bits;
+      // The description fixes the unit id (a profile's unit_id is the one of the profile's own
+      // table, e.g. benches/lab.toml's fogrig-v1); RTU settings apply unless given.
+      t.unit_id = t.map->modbus.unit_id;
+      if (t.unit_id_where)
+        rep_.warning(*t.unit_id_where, "devices.table: 'unit_id' is ignored: the description '" +
+                                           d->v + "' fixes the unit id (" +
+                                           std::to_string(t.unit_id) + ")");
+      if (!t.baud_given) t.baud = t.map->modbus.rtu_baud;
+      if (!t.parity_given) t.parity = t.map->modbus.rtu_parity;
+      if (!t.stop_bits_given) t.stop_bits = t.map->modbus.rtu_stop_bits;
       if (auto w = s.string("word_order"))
         rep_.warning(w->where, "devices.table: 'word_order' is ignored: the description '" + d->v +
                                    "' fixes the word order of every register");

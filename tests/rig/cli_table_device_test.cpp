@@ -8,6 +8,7 @@
 
 #include <chrono>
 #include <string>
+#include <vector>
 
 #include "fogrig/rig/run_store.hpp"
 #include "process.hpp"
@@ -22,12 +23,14 @@ namespace {
 
 std::string source(const std::string& rel) { return std::string(FOGRIG_SOURCE_DIR) + "/" + rel; }
 
-void demo_runs_with(const std::string& table_device) {
+// `plan` run with `extra` arguments: the demo's checks.
+void plan_runs(const std::string& plan, std::vector<std::string> extra) {
   TempDir dir;
   const auto db = dir.file("run.db");
-  const auto r = run({bin("fogrig"), "run", source("experiments/demo.toml"), "--mock", "--speed",
-                      "20", "--db", db, "--table-device", table_device, "-q"},
-                     180s);
+  std::vector<std::string> argv{bin("fogrig"), "run", plan, "--mock", "--speed", "20", "--db", db,
+                                "-q"};
+  argv.insert(argv.end(), extra.begin(), extra.end());
+  const auto r = run(argv, 180s);
   ASSERT_EQ(r.exit_code, 0) << r.out << r.err;
   store::RunStore st(db, store::RunStore::Open::existing);
   const auto runs = st.list_runs();
@@ -45,6 +48,10 @@ void demo_runs_with(const std::string& table_device) {
   ASSERT_GT(s.size(), 5000u);
   for (std::size_t i = 1; i < s.size(); ++i)
     ASSERT_EQ(s.device_t_ns[i] - s.device_t_ns[i - 1], 10'000'000) << "gap at sample " << i;
+}
+
+void demo_runs_with(const std::string& table_device) {
+  plan_runs(source("experiments/demo.toml"), {"--table-device", table_device});
 }
 
 }  // namespace
@@ -172,6 +179,29 @@ dwell_s = 1.0
             std::string::npos)
       << all;
   EXPECT_NE(all.find("axis 2: the table 'plc-1axis' has 1 axis"), std::string::npos) << all;
+}
+
+// Review of issue 19 (M4): the plan's own `[devices.table] device` key with benches/lab.toml
+// (unit_id = 1, fogrig-v1's): the description's unit id (dual-axis: 17) is used and the
+// profile's ignored with a note. It used to keep unit 1 and the run failed to connect.
+TEST(CliTableDevice, TheDemoRunsOnTheDualAxisTableNamedByThePlan) {
+  TempDir dir;
+  auto plan = fogrig::test::read_file(source("experiments/demo.toml"));
+  const std::string profile = "profile = \"benches/lab.toml\"\n";
+  const auto at = plan.find(profile);
+  ASSERT_NE(at, std::string::npos);
+  plan.replace(at, profile.size(),
+               "profile = \"" + source("experiments/benches/lab.toml") +
+                   "\"\n\n[devices.table]\ndevice = \"dual-axis\"\n");
+  fogrig::test::write_file(dir.file("demo.toml"), plan);
+  const auto check = run({bin("fogrig"), "plan", "check", dir.file("demo.toml")});
+  EXPECT_EQ(check.exit_code, 0) << check.out << check.err;
+  const auto all = check.out + check.err;
+  EXPECT_NE(all.find("'unit_id' is ignored: the description 'dual-axis' fixes the unit id (17)"),
+            std::string::npos)
+      << all;
+  EXPECT_NE(all.find(", unit 17,"), std::string::npos) << all;
+  plan_runs(dir.file("demo.toml"), {});
 }
 
 TEST(CliTableDevice, TheDemoChecksWithEveryShippedTableAndABadNameIsAnError) {

@@ -137,10 +137,14 @@ std::vector<Diagnostic> use_table_description(Plan& plan, const std::string& spe
   t.description = devices::is_shipped_name(spec) ? spec : std::filesystem::absolute(spec).string();
   t.description_where = where;
   t.map = map;
+  // One rule with the plan's `device` key (docs/devices.md "Choosing a description").
   t.unit_id = map->modbus.unit_id;
-  t.baud = map->modbus.rtu_baud;
-  t.parity = map->modbus.rtu_parity;
-  t.stop_bits = map->modbus.rtu_stop_bits;
+  if (t.unit_id_where && !plan.devices.table.map)
+    rep.warning(*t.unit_id_where, "devices.table: 'unit_id' is ignored: the description '" + spec +
+                                      "' fixes the unit id (" + std::to_string(t.unit_id) + ")");
+  if (!t.baud_given) t.baud = map->modbus.rtu_baud;
+  if (!t.parity_given) t.parity = map->modbus.rtu_parity;
+  if (!t.stop_bits_given) t.stop_bits = map->modbus.rtu_stop_bits;
   detail::check_table_device(copy, rep);
   if (devices::error_count(rep.diagnostics()) == 0) plan = std::move(copy);
   return std::move(rep.diagnostics());

@@ -53,6 +53,11 @@ struct TableLink {
   std::string description;
   std::shared_ptr<const devices::TableMap> map;  ///< loaded from `description` (null: fogrig-v1)
   SourceRef description_where;                   ///< where `device` was given
+  /// Which RTU settings the plan or its profile gave (docs/devices.md "Choosing a description":
+  /// a description's RTU settings apply unless they are given), and where `unit_id` was given
+  /// (ignored with a note when a description fixes it).
+  bool baud_given = false, parity_given = false, stop_bits_given = false;
+  std::optional<SourceRef> unit_id_where;
 };
 
 /// The gyro's serial link and the device configuration to expect (or send, with `configure`).
