@@ -1077,7 +1077,12 @@ void TableLoader::check_commands() {
           rep_.error(c.where, ctx + " writes no tolerance register (roles at_rate_tolerance, "
                                     "in_position_tolerance, settle_time)");
         break;
-      case CommandKind::watchdog: need(Role::watchdog); break;
+      case CommandKind::watchdog:
+        need(Role::watchdog);
+        // The driver keeps the watchdog alive with heartbeats: without them it trips.
+        if (map_->command(CommandKind::heartbeat) == nullptr)
+          rep_.error(c.where, ctx + " needs a [commands] heartbeat (the watchdog is kept alive by it)");
+        break;
       case CommandKind::heartbeat: need(Role::heartbeat); break;
       case CommandKind::home:
       case CommandKind::profile: break;

@@ -216,6 +216,23 @@ estop = { go = "ESTOP" }
   EXPECT_TRUE(r.ok()) << text_of(r);
 }
 
+// Review of issue 19 (later, 3): a watchdog the driver cannot feed would trip during every run.
+TEST(TableMapErrors, AWatchdogNeedsAHeartbeat) {
+  const std::string global = R"(
+[registers]
+WD   = { area = "holding", address = 0, role = "watchdog", scale = 0.001, unit = "s" }
+LIFE = { area = "holding", address = 1, role = "heartbeat" }
+
+[commands]
+watchdog = { writes = ["WD"] }
+)";
+  auto r = load(kHead + global + kAxis);
+  EXPECT_TRUE(has(r, "t.toml:15:12: error: [commands] watchdog needs a [commands] heartbeat"))
+      << text_of(r);
+  r = load(kHead + global + "heartbeat = { writes = [\"LIFE\"] }\n" + kAxis);
+  EXPECT_TRUE(r.ok()) << text_of(r);
+}
+
 TEST(TableMapErrors, AxesAndBases) {
   auto text = kHead + kAxis;
   text.replace(text.find("base = [0x100, 0x200]"), 21, "base = [0x100]");
