@@ -128,6 +128,7 @@ LoadResult Loader::run() {
   if (expanded) {
     detail::check_kinematics(plan_, rep_, have_mounting_, file_start());
     detail::check_gyro(plan_, rep_, gyro_rate_at_);
+    detail::check_table_device(plan_, rep_);
   }
 
   auto& d = rep_.diagnostics();
@@ -245,11 +246,21 @@ void Loader::read_table_link(Section& s) {
         set(v->v);
     }
   };
-  int_in("rtu_baud", 1200, 4000000, [&](std::int64_t v) { t.baud = static_cast<unsigned>(v); });
-  if (auto p = s.choice("rtu_parity", {"N", "E", "O"})) t.parity = p->v[0];
+  int_in("rtu_baud", 1200, 4000000, [&](std::int64_t v) {
+    t.baud = static_cast<unsigned>(v);
+    t.baud_given = true;
+  });
+  if (auto p = s.choice("rtu_parity", {"N", "E", "O"})) {
+    t.parity = p->v[0];
+    t.parity_given = true;
+  }
   int_in("rtu_data_bits", 7, 8, [&](std::int64_t v) { t.data_bits = static_cast<int>(v); });
-  int_in("rtu_stop_bits", 1, 2, [&](std::int64_t v) { t.stop_bits = static_cast<int>(v); });
+  int_in("rtu_stop_bits", 1, 2, [&](std::int64_t v) {
+    t.stop_bits = static_cast<int>(v);
+    t.stop_bits_given = true;
+  });
   int_in("unit_id", 1, 247, [&](std::int64_t v) { t.unit_id = static_cast<int>(v); });
+  if (auto u = s.integer("unit_id")) t.unit_id_where = u->where;
   if (auto w = s.choice("word_order", {"abcd", "cdab"}))
     t.word_order = *protocols::turntable::parse_word_order(w->v);
   int_in("response_timeout_ms", 1, 60000,
@@ -263,6 +274,29 @@ void Loader::read_table_link(Section& s) {
   positive("in_position_tolerance_deg", [&](double v) { t.in_position_tolerance_deg = v; });
   int_in("settle_time_ms", 0, 65535,
          [&](std::int64_t v) { t.settle_time = std::chrono::milliseconds(v); });
+  if (auto d = s.string("device")) {
+    // docs/devices.md "Choosing a description": a shipped name, or a file next to the plan or
+    // profile that names it.
+    t.description = d->v;
+    t.description_where = d->where;
+    const auto base = std::filesystem::path(d->where.file).parent_path().string();
+    if (auto map = detail::load_table_description(d->v, base, d->where, rep_, "devices.table: 'device'")) {
+      t.map = std::move(map);
+      // The description fixes the unit id (a profile's unit_id is the one of the profile's own
+      // table, e.g. benches/lab.toml's fogrig-v1); RTU settings apply unless given.
+      t.unit_id = t.map->modbus.unit_id;
+      if (t.unit_id_where)
+        rep_.warning(*t.unit_id_where, "devices.table: 'unit_id' is ignored: the description '" +
+                                           d->v + "' fixes the unit id (" +
+                                           std::to_string(t.unit_id) + ")");
+      if (!t.baud_given) t.baud = t.map->modbus.rtu_baud;
+      if (!t.parity_given) t.parity = t.map->modbus.rtu_parity;
+      if (!t.stop_bits_given) t.stop_bits = t.map->modbus.rtu_stop_bits;
+      if (auto w = s.string("word_order"))
+        rep_.warning(w->where, "devices.table: 'word_order' is ignored: the description '" + d->v +
+                                   "' fixes the word order of every register");
+    }
+  }
 }
 
 void Loader::read_gyro(Section& s) {

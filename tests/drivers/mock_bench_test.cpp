@@ -16,6 +16,7 @@
 #include <vector>
 
 #include "async_test_util.hpp"
+#include "fogrig/devices/description.hpp"
 #include "fogrig/drivers/modbus_turntable.hpp"
 #include "fogrig/drivers/serial_gyroscope.hpp"
 #include "process.hpp"
@@ -156,6 +157,73 @@ TEST_F(MockTable, RtuOnTheMockPty) {
   ASSERT_TRUE(run_until(
       io, [&] { return saw(TKind::at_rate, 1); }, 20s));
   EXPECT_NEAR(t->telemetry().axis(1).rate().value, -5.0, 0.01);
+}
+
+// Issue 19: the driver on a described map against fogrig-mock serving the same description:
+// the PLC table over RTU (coils for enable/go/stop, status word in holding registers, CDAB
+// scaled int32, a 16-bit cycle counter, FC16 only), the two-axis table over TCP (unit 17,
+// discrete-input flags, a level RUN bit, its own refusal codes by role).
+TEST_F(MockTable, ThePlcTableDescriptionOverRtu) {
+  Mock mock({"rtu"}, {"--speed", "5", "--table-device", "plc-1axis"});
+  ASSERT_TRUE(mock.ready()) << mock.log();
+  drv::TurntableOptions o;
+  o.map = fogrig::devices::shipped_table("plc-1axis");
+  auto ep = drv::TurntableEndpoint::rtu(mock.rtu());
+  ep.unit_id = o.map->modbus.unit_id;
+  auto t = connect(ep, o);
+  EXPECT_DOUBLE_EQ(t->telemetry().axis(1).factory_rate_max().value, 200.0);  // its [limits]
+  ASSERT_FALSE(wait(io, [&](auto d) { t->async_enable(1, true, d); }));
+  EXPECT_TRUE(t->telemetry().axis(1).enabled());
+  ASSERT_FALSE(wait(io, [&](auto d) { t->async_set_rate(1, DegPerSec{-12.5}, DegPerSec2{50}, d); }));
+  ASSERT_TRUE(run_until(
+      io, [&] { return saw(TKind::at_rate, 1); }, 20s));
+  EXPECT_NEAR(t->telemetry().axis(1).rate().value, -12.5, 0.002);  // 0.001 deg/s counts
+  const auto ticket = t->last_command(1);
+  ASSERT_TRUE(ticket.has_value());
+  EXPECT_TRUE(drv::confirms(*ticket, t->telemetry().axis(1)));
+  // Over the table's own limit: refused by the driver, nothing sent; axis 2 does not exist.
+  EXPECT_EQ(wait(io, [&](auto d) { t->async_set_rate(1, DegPerSec{250}, std::nullopt, d); }),
+            fogrig::make_refusal(tt::RejectCode::rate_over_limit));
+  EXPECT_EQ(wait(io, [&](auto d) { t->async_enable(2, true, d); }),
+            std::make_error_code(std::errc::invalid_argument));
+  ASSERT_FALSE(wait(io, [&](auto d) { t->async_stop(1, d); }));
+  ASSERT_TRUE(run_until(
+      io, [&] { return drv::confirms(*t->last_command(1), t->telemetry().axis(1)); }, 20s));
+  EXPECT_NEAR(t->telemetry().axis(1).rate().value, 0.0, 1e-9);
+}
+
+TEST_F(MockTable, TheDualAxisTableDescriptionOverTcp) {
+  Mock mock({"tcp"}, {"--speed", "5", "--table-device", "dual-axis"});
+  ASSERT_TRUE(mock.ready()) << mock.log();
+  drv::TurntableOptions o;
+  o.map = fogrig::devices::shipped_table("dual-axis");
+  auto ep = drv::TurntableEndpoint::tcp("127.0.0.1", mock.port());
+  ep.unit_id = o.map->modbus.unit_id;
+  auto t = connect(ep, o);
+  EXPECT_TRUE(t->telemetry().system.has(tt::sys_status::REMOTE));
+  ASSERT_FALSE(wait(io, [&](auto d) { t->async_enable(1, true, d); }));
+  ASSERT_FALSE(wait(io, [&](auto d) { t->async_set_rate(1, DegPerSec{30}, DegPerSec2{100}, d); }));
+  ASSERT_TRUE(run_until(
+      io, [&] { return saw(TKind::at_rate, 1); }, 20s));
+  EXPECT_NEAR(t->telemetry().axis(1).rate().value, 30.0, 0.01);
+  // A new demand while the level RUN is high is followed.
+  ASSERT_FALSE(wait(io, [&](auto d) { t->async_set_rate(1, DegPerSec{-10}, DegPerSec2{100}, d); }));
+  ASSERT_TRUE(run_until(
+      io, [&] { return drv::confirms(*t->last_command(1), t->telemetry().axis(1)); }, 20s));
+  EXPECT_NEAR(t->telemetry().axis(1).rate().value, -10.0, 0.01);
+  // The table's refusal, read by its own code (DISABLED = 2, role not_enabled).
+  EXPECT_EQ(
+      wait(io, [&](auto d) { t->async_move_to(2, Deg{30}, DegPerSec{20}, DegPerSec2{50}, d); }),
+      fogrig::make_reject_error(tt::RejectCode::not_enabled));
+  ASSERT_FALSE(wait(io, [&](auto d) { t->async_enable(2, true, d); }));
+  ASSERT_FALSE(
+      wait(io, [&](auto d) { t->async_move_to(2, Deg{30}, DegPerSec{20}, DegPerSec2{50}, d); }));
+  ASSERT_TRUE(run_until(
+      io, [&] { return saw(TKind::in_position, 2); }, 20s));
+  EXPECT_NEAR(t->telemetry().axis(2).total_angle().value, 30.0, 0.02);
+  ASSERT_FALSE(wait(io, [&](auto d) { t->async_stop_all(d); }));
+  ASSERT_TRUE(run_until(
+      io, [&] { return !t->telemetry().any_moving() && polls > 0; }, 20s));
 }
 
 TEST_F(MockTable, ReconnectsAfterTheMockDropsTheConnection) {
@@ -302,15 +370,51 @@ TEST(MockTools, TableStatusAndGyroStream) {
   ASSERT_EQ(r.exit_code, 0) << r.err;
 }
 
+// `fogrig table ... --table-device`: the tools on a described table (the two-axis one, unit 17,
+// discrete-input flags): one line per axis it has, its refusal codes by name, an axis it lacks
+// refused before anything is sent, --word-order noted as ignored.
+TEST(MockTools, TableCommandsOnADescribedTable) {
+  Mock mock({"tcp"}, {"--table-device", "dual-axis"});
+  ASSERT_TRUE(mock.ready()) << mock.log();
+  const auto tcp = "127.0.0.1:" + std::to_string(mock.port());
+  const auto table = [&](std::vector<std::string> args) {
+    args.insert(args.begin(), {bin("fogrig"), "table"});
+    args.insert(args.end(), {"--tcp", tcp, "--table-device", "dual-axis"});
+    return fogrig::test::run(args, 60s);
+  };
+  auto r = table({"rate", "--axis", "2", "10"});
+  EXPECT_EQ(r.exit_code, 1);
+  EXPECT_NE(r.err.find("REJECT NOT_ENABLED"), std::string::npos) << r.err;
+  r = table({"enable", "--axis", "2"});
+  ASSERT_EQ(r.exit_code, 0) << r.err;
+  r = table({"rate", "--axis", "2", "-15", "--accel", "100", "--wait"});
+  ASSERT_EQ(r.exit_code, 0) << r.err;
+  EXPECT_NE(r.out.find("axis 2: AT_RATE -15"), std::string::npos) << r.out;
+  r = table({"status", "--word-order", "cdab"});
+  ASSERT_EQ(r.exit_code, 0) << r.err;
+  EXPECT_NE(r.out.find("axis 2: mode=RATE rate_dps=-15.00"), std::string::npos) << r.out;
+  EXPECT_EQ(r.out.find("axis 3:"), std::string::npos) << r.out;
+  EXPECT_NE(r.err.find("--word-order is ignored"), std::string::npos) << r.err;
+  r = table({"rate", "--axis", "3", "10"});
+  EXPECT_NE(r.exit_code, 0);
+  r = table({"stop", "--all", "--wait"});
+  ASSERT_EQ(r.exit_code, 0) << r.err;
+  EXPECT_NE(r.out.find("axis 2: at rest"), std::string::npos) << r.out;
+  // Without the description the table answers nothing at unit 1.
+  r = fogrig::test::run({bin("fogrig"), "table", "status", "--tcp", tcp, "--timeout-ms", "100"}, 60s);
+  EXPECT_NE(r.exit_code, 0);
+}
+
 // ---- another client on the table, a gyro at an unexpected rate (issue 15 §1-2) --------------
 
 // The "other client" of the README's mbpoll session, on raw libmodbus: it writes and reads what
 // it likes and leaves the registers as it wrote them.
 class OtherClient {
  public:
-  explicit OtherClient(std::uint16_t port) : c_(modbus_new_tcp("127.0.0.1", port)) {
+  explicit OtherClient(std::uint16_t port, int unit_id = 1)
+      : c_(modbus_new_tcp("127.0.0.1", port)) {
     if (c_ == nullptr) return;
-    modbus_set_slave(c_, 1);
+    modbus_set_slave(c_, unit_id);
     modbus_set_response_timeout(c_, 2, 0);
     ok_ = modbus_connect(c_) == 0;
   }
@@ -345,6 +449,57 @@ class OtherClient {
   modbus_t* c_;
   bool ok_ = false;
 };
+
+// Review of issue 19 (M1, M2): dual-axis's RUN is a level GO (the axis follows its demands while it
+// is high). Left high after a stop-all, a refused command or a safety stop, the next single write
+// of MODE (the first write of the next rate command) set the axis moving at a refused demand.
+// AX_CMD is holding 0x1000 + 0x100 (axis - 1), RUN its bit 0 (drivers/descriptions/tables/dual-axis.toml).
+TEST_F(MockTable, TheDualAxisRunBitIsLowAfterEveryStopAndRefusal) {
+  Mock mock({"tcp"}, {"--speed", "5", "--table-device", "dual-axis"});
+  ASSERT_TRUE(mock.ready()) << mock.log();
+  drv::TurntableOptions o;
+  o.map = fogrig::devices::shipped_table("dual-axis");
+  auto ep = drv::TurntableEndpoint::tcp("127.0.0.1", mock.port());
+  ep.unit_id = o.map->modbus.unit_id;
+  auto t = connect(ep, o);
+  OtherClient m(mock.port(), o.map->modbus.unit_id);
+  ASSERT_TRUE(m.ok());
+  const auto run = [&](int axis) -> std::optional<bool> {
+    const auto w = m.holding(static_cast<std::uint16_t>(0x1000 + 0x100 * (axis - 1)));
+    if (!w) return std::nullopt;
+    return (*w & 1u) != 0;
+  };
+  const auto spin = [&](double dps) {
+    ASSERT_FALSE(wait(io, [&](auto d) { t->async_enable(1, true, d); }));
+    ASSERT_FALSE(wait(io, [&](auto d) { t->async_set_rate(1, DegPerSec{dps}, DegPerSec2{100}, d); }));
+    ASSERT_TRUE(run_until(
+        io, [&] { return drv::confirms(*t->last_command(1), t->telemetry().axis(1)); }, 20s));
+    ASSERT_EQ(run(1), std::optional<bool>(true));
+  };
+  spin(20);
+  ASSERT_FALSE(wait(io, [&](auto d) { t->async_stop_all(d); }));
+  EXPECT_EQ(run(1), std::optional<bool>(false)) << "RUN left high after stop_all";
+  // A refused command (axis 2 not enabled) does not leave RUN high on axis 2.
+  EXPECT_EQ(wait(io, [&](auto d) { t->async_set_rate(2, DegPerSec{10}, DegPerSec2{100}, d); }),
+            fogrig::make_reject_error(tt::RejectCode::not_enabled));
+  EXPECT_EQ(run(2), std::optional<bool>(false)) << "RUN left high after a refusal";
+  // Enabling it later does not start it at the refused demand.
+  ASSERT_FALSE(wait(io, [&](auto d) { t->async_enable(2, true, d); }));
+  const int after_enable = polls;
+  ASSERT_TRUE(run_until(io, [&] { return polls >= after_enable + 5; }, 20s));
+  EXPECT_FALSE(t->telemetry().axis(2).moving());
+  EXPECT_NEAR(t->telemetry().axis(2).rate().value, 0.0, 1e-9);
+  // The safety stop after an error (the next request answered with exception 04).
+  spin(20);
+  ASSERT_TRUE(mock.control("fault exception 4 1"));
+  ASSERT_TRUE(run_until(io, [&] { return saw(TKind::safety_stop); }, 20s));
+  EXPECT_EQ(run(1), std::optional<bool>(false)) << "RUN left high after the safety stop";
+  // The e-stop.
+  ASSERT_FALSE(wait(io, [&](auto d) { t->async_activate(d); }));
+  spin(20);
+  ASSERT_FALSE(wait(io, [&](auto d) { t->async_estop(d); }));
+  EXPECT_EQ(run(1), std::optional<bool>(false)) << "RUN left high after the e-stop";
+}
 
 fogrig::test::RunResult table_cli(const std::string& tcp, std::vector<std::string> args) {
   std::vector<std::string> argv{bin("fogrig"), "table"};
