@@ -24,4 +24,4 @@ add_library(fogrig::drivers ALIAS fogrig_drivers)
 target_include_directories(fogrig_drivers PRIVATE ${CMAKE_CURRENT_SOURCE_DIR}/src)
 target_link_libraries(fogrig_drivers
   PUBLIC fogrig::driver_api
-  PRIVATE fogrig::protocols PkgConfig::MODBUS PkgConfig::SERIALPORT fogrig::warnings)
+  PRIVATE fogrig::protocols fogrig::devices PkgConfig::MODBUS PkgConfig::SERIALPORT fogrig::warnings)

@@ -20,7 +20,9 @@
 #include <vector>
 
 #include "alive_token.hpp"
-#include "fogrig/protocols/kvh_commands.hpp"
+#include "fogrig/devices/description.hpp"
+#include "fogrig/protocols/described_commands.hpp"
+#include "fogrig/protocols/described_frame.hpp"
 #include "rate_meter.hpp"
 #include "serial_open.hpp"
 
@@ -29,6 +31,7 @@ namespace {
 
 namespace asio = boost::asio;
 namespace kvh = protocols::kvh;
+namespace desc = protocols::desc;
 using Clock = std::chrono::steady_clock;
 using Kind = GyroEvent::Kind;
 
@@ -39,14 +42,15 @@ std::error_code to_std(const boost::system::error_code& ec) {
 
 // One command of the connect-time configuration and the echo that confirms it.
 struct Step {
-  kvh::Command command;
-  bool matches(const kvh::EchoReply& e) const {
-    if (e.name != command.name) return false;
-    if (command.name != "dr") return e.value == command.value;
-    double a = 0, b = 0;  // "1000" and "1000.0" are the same rate
+  std::string name;
+  std::string value;
+  bool is_rate = false;  // compared as numbers: "1000" and "1000.0" are the same rate
+  bool matches(const desc::Echo& e) const {
+    if (e.name != name) return false;
+    if (!is_rate) return e.value == value;
+    double a = 0, b = 0;
     const auto ra = std::from_chars(e.value.data(), e.value.data() + e.value.size(), a);
-    const auto rb =
-        std::from_chars(command.value.data(), command.value.data() + command.value.size(), b);
+    const auto rb = std::from_chars(value.data(), value.data() + value.size(), b);
     return ra.ec == std::errc{} && rb.ec == std::errc{} && a == b;
   }
 };
@@ -54,12 +58,32 @@ struct Step {
 // The rate RateCheck::adopt takes: the real device's rate nearest to the measurement when within
 // 5 % of it (the measurement is good to a fraction of that: docs/drivers.md), else the
 // measurement rounded to 0.1 Hz.
-double adopted_rate(double measured_hz) {
+double adopted_rate(const devices::RateSpec& spec, double measured_hz) {
   double best = 0.0;
-  for (const double r : kvh::kDeviceRatesHz)
+  for (const double r : spec.device_hz)
     if (best == 0.0 || std::abs(r - measured_hz) < std::abs(best - measured_hz)) best = r;
-  if (std::abs(measured_hz / best - 1.0) <= 0.05) return best;
-  return std::max(kvh::kMinRateHz, std::round(measured_hz * 10.0) / 10.0);
+  if (best > 0.0 && std::abs(measured_hz / best - 1.0) <= 0.05) return best;
+  return std::max(spec.min_hz, std::round(measured_hz * 10.0) / 10.0);
+}
+
+// A reply line without its terminator (for event details).
+std::string trimmed(std::string s) {
+  while (!s.empty() && (s.back() == '\n' || s.back() == '\r')) s.pop_back();
+  return s;
+}
+
+std::shared_ptr<const devices::FrameFormat> format_of(const GyroOptions& o) {
+  return o.format ? o.format : devices::shipped_gyro(devices::kDefaultGyro);
+}
+
+// What the parser assumes and configure sends: the data rate, and the settings the link
+// configuration names (Format A's rotfmt and tempunits) when the description has them.
+desc::FrameConfig frame_config(const devices::FrameFormat& f, const kvh::LinkConfig& link) {
+  desc::FrameConfig c = desc::FrameConfig::defaults(f);
+  c.rate_hz = link.rate_hz;
+  c.set(f, "rotfmt", kvh::to_string(link.rotfmt));
+  c.set(f, "tempunits", kvh::to_string(link.temp_units));
+  return c;
 }
 
 class SerialGyroscope final : public Gyroscope {
@@ -70,7 +94,13 @@ class SerialGyroscope final : public Gyroscope {
         endpoint_(std::move(endpoint)),
         given_fd_(fd),
         opt_(options),
-        parser_(options.link),
+        fmt_(format_of(options)),
+        parser_(fmt_, frame_config(*fmt_, options.link)),
+        codec_(fmt_->commands ? std::optional<desc::CommandCodec>(std::in_place, fmt_)
+                              : std::nullopt),
+        replies_(fmt_->commands ? std::optional<desc::ReplyParser>(std::in_place, fmt_)
+                                : std::nullopt),
+        seq_modulo_(fmt_->sequence ? fmt_->sequence->modulo : 0),
         port_(strand_),
         stall_timer_(strand_),
         reconnect_timer_(strand_),
@@ -93,7 +123,7 @@ class SerialGyroscope final : public Gyroscope {
   }
 
   State state() const noexcept override { return state_; }
-  kvh::LinkConfig link_config() const noexcept override { return parser_.config(); }
+  kvh::LinkConfig link_config() const noexcept override { return opt_.link; }
   GyroCounters counters() const noexcept override {
     GyroCounters c = counters_;
     c.parser = parser_.counters();
@@ -208,7 +238,7 @@ class SerialGyroscope final : public Gyroscope {
     release_held();  // a new connection: what was held goes out as it is
     start_read();
     arm_stall();
-    if (opt_.configure) {
+    if (opt_.configure && codec_) {
       run_config(std::move(done));
     } else {
       complete(std::move(done), {});
@@ -236,7 +266,7 @@ class SerialGyroscope final : public Gyroscope {
   // `filled`: the read took all the buffer could hold, so its last frame may be an old one.
   void feed_frames(std::span<const std::uint8_t> bytes, Timestamp now, bool filled) {
     frames_in_read_ = 0;
-    parser_.feed(bytes, now, [this](const kvh::GyroSample& s) { on_frame(s); });
+    parser_.feed(bytes, now, [this](const devices::FrameSample& s) { on_frame(s); });
     if (holding_ && !held_.empty()) {
       ++held_reads_;
       const double fps = parser_.config().rate_hz * speed();
@@ -252,7 +282,7 @@ class SerialGyroscope final : public Gyroscope {
     if (measure_done_) check_measurement();
   }
 
-  void on_frame(const kvh::GyroSample& s) {
+  void on_frame(const devices::FrameSample& s) {
     const double rate_hz = parser_.config().rate_hz;
     // Device time can count a stall's lost frames only from a frame of this stream that came
     // before the stall: not for a stall before the first frame (no reference; last_frame_ is
@@ -266,11 +296,15 @@ class SerialGyroscope final : public Gyroscope {
       // the sequence gives modulo 128 (exact while the time estimate is within 64 frames).
       const double estimate = std::max(
           0.0, std::round(Seconds(s.arrival - gap_start_).count() * speed() * rate_hz) - 1.0);
-      const unsigned mod = kvh::kSequenceModulo;
-      const auto by_seq =
-          static_cast<double>((static_cast<unsigned>(s.sequence) + 2 * mod - last_seq_ - 1) % mod);
-      const double wraps = std::max(0.0, std::round((estimate - by_seq) / mod));
-      const auto missed = static_cast<std::uint64_t>(by_seq + wraps * mod);
+      // Without a sequence counter only the time estimate counts.
+      const std::uint64_t mod = seq_modulo_;
+      const double by_seq =
+          mod == 0 ? 0.0
+                   : static_cast<double>((s.sequence % mod + 2 * mod - last_seq_ % mod - 1) % mod);
+      const double wraps =
+          mod == 0 ? 0.0 : std::max(0.0, std::round((estimate - by_seq) / static_cast<double>(mod)));
+      const auto missed = mod == 0 ? static_cast<std::uint64_t>(estimate)
+                                   : static_cast<std::uint64_t>(by_seq + wraps * static_cast<double>(mod));
       gap_offset_ += missed;
       counters_.gap_frames += missed;
       GyroEvent e;
@@ -315,11 +349,23 @@ class SerialGyroscope final : public Gyroscope {
     deliver(s, rate_hz);
   }
 
-  void deliver(const kvh::GyroSample& s, double rate_hz) {
+  void deliver(const devices::FrameSample& s, double rate_hz) {
     // While the rate is measured (rate_check) nothing is delivered.
     if (measuring_ || state_ != State::active || !on_sample_) return;
     GyroReading r;
-    r.frame = s;
+    r.arrival = s.arrival;
+    r.index = s.index;
+    r.sequence = s.sequence;
+    r.status = s.status;
+    r.is_valid = s.valid;
+    r.is_suspect = s.suspect;
+    r.missed_before = s.missed_before;
+    r.channels = s.channels;
+    r.rate_dps = s.rate_dps;
+    r.channel_valid = s.channel_valid;
+    r.rate_channel = opt_.rate_channel < s.channels ? opt_.rate_channel : 0;
+    r.temperature_c = s.temperature_c;
+    r.device_clock_s = s.device_time_s;
     r.device_index = s.device_index + gap_offset_;
     r.device_time = Seconds(static_cast<double>(r.device_index) / rate_hz);
     ++counters_.delivered;
@@ -357,11 +403,11 @@ class SerialGyroscope final : public Gyroscope {
     const double fps = rate_hz * speed();
     std::uint64_t extra = 0;
     if (stall_timed_ && !measuring_ && std::isfinite(held_min_estimate_) && fps > 0.0 &&
-        fps <= kMaxTimedFramesPerSecond) {
-      const double mod = kvh::kSequenceModulo;
+        fps <= kMaxTimedFramesPerSecond && seq_modulo_ > 0) {
+      const double mod = static_cast<double>(seq_modulo_);
       const double wraps =
           std::round((held_min_estimate_ - static_cast<double>(held_by_seq_)) / mod);
-      if (wraps >= 1.0) extra = static_cast<std::uint64_t>(wraps) * kvh::kSequenceModulo;
+      if (wraps >= 1.0) extra = static_cast<std::uint64_t>(wraps) * seq_modulo_;
     }
     // The wraps were lost at the stall: before the first frame after it.
     gap_offset_ += extra;
@@ -373,7 +419,7 @@ class SerialGyroscope final : public Gyroscope {
     e.frames_missed = (held_.empty() ? 0 : held_.front().missed_before) + extra;
     if (extra > 0)
       e.detail = std::to_string(extra) + " frames more than the sequence counter shows (it " +
-                 "wraps every 128), by device time";
+                 "wraps every " + std::to_string(seq_modulo_) + "), by device time";
     emit(e);
     auto frames = std::move(held_);
     held_.clear();
@@ -499,8 +545,8 @@ class SerialGyroscope final : public Gyroscope {
     m.assumed_hz = parser_.config().rate_hz;
     std::error_code ec;
     if (opt_.rate_check == GyroOptions::RateCheck::adopt) {
-      opt_.link.rate_hz = adopted_rate(m.measured_hz);
-      parser_.set_config(opt_.link);
+      opt_.link.rate_hz = adopted_rate(fmt_->rate, m.measured_hz);
+      parser_.set_config(frame_config(*fmt_, opt_.link));
       parser_.mark_suspect(0);  // the device did not change: its frames are as good as before
       m.adopted = true;
     } else if (m.deviation() > opt_.rate_tolerance) {
@@ -530,21 +576,18 @@ class SerialGyroscope final : public Gyroscope {
 
   void run_config(Done done) {
     steps_.clear();
-    steps_.push_back({kvh::cmd_config(true)});
-    steps_.push_back({kvh::cmd_data_rate(opt_.link.rate_hz)});
-    steps_.push_back({kvh::cmd_rotfmt(opt_.link.rotfmt)});
-    steps_.push_back({kvh::cmd_temp_units(opt_.link.temp_units)});
-    steps_.push_back({kvh::cmd_config(false)});
+    for (auto& [name, value] : codec_->configure_sets(frame_config(*fmt_, opt_.link)))
+      steps_.push_back({name, value, name == fmt_->rate.command});
     step_ = 0;
     initial_config_ = static_cast<bool>(done);
     config_done_ = std::move(done);
     commanding_ = true;
-    replies_.clear();
+    replies_->clear();
     send_step();
   }
 
   void send_step() {
-    out_ = kvh::encode(steps_[step_].command);
+    out_ = codec_->set(steps_[step_].name, steps_[step_].value);
     const auto gen = generation_;
     asio::async_write(port_, asio::buffer(out_),
                       guarded([this, gen](boost::system::error_code ec, std::size_t) {
@@ -554,7 +597,7 @@ class SerialGyroscope final : public Gyroscope {
     command_timer_.expires_after(opt_.command_timeout);
     command_timer_.async_wait(guarded([this, gen, step = step_](boost::system::error_code ec) {
       if (ec || gen != generation_ || !commanding_ || step != step_) return;
-      failed_detail_ = "no echo to =" + steps_[step_].command.name;
+      failed_detail_ = "no echo to " + trimmed(codec_->set(steps_[step_].name, steps_[step_].value));
       finish_config(make_error_code(errc::timeout));
     }));
   }
@@ -563,18 +606,18 @@ class SerialGyroscope final : public Gyroscope {
     std::vector<std::uint8_t> rest;
     std::error_code failure;
     bool finished = false;
-    replies_.feed_until(
+    replies_->feed_until(
         bytes,
-        [&](const kvh::Reply& r) {
-          if (const auto* err = std::get_if<kvh::ErrorReply>(&r)) {
-            failed_detail_ = "ERROR," + err->what;
+        [&](const desc::Reply& r) {
+          if (const auto* err = std::get_if<desc::ErrorReply>(&r)) {
+            failed_detail_ = trimmed(codec_->error(err->what));
             failure = make_error_code(errc::rejected);
             return true;
           }
-          const auto* echo = std::get_if<kvh::EchoReply>(&r);
-          if (echo == nullptr || echo->name != steps_[step_].command.name) return false;
+          const auto* echo = std::get_if<desc::Echo>(&r);
+          if (echo == nullptr || echo->name != steps_[step_].name) return false;
           if (!steps_[step_].matches(*echo)) {
-            failed_detail_ = "echo " + echo->name + "," + echo->value;
+            failed_detail_ = "echo " + trimmed(codec_->echo(echo->name, echo->value));
             failure = make_error_code(errc::not_confirmed);
             return true;
           }
@@ -601,18 +644,22 @@ class SerialGyroscope final : public Gyroscope {
     last_activity_ = Clock::now();
     GyroEvent e;
     if (!ec) {
-      parser_.set_config(opt_.link);  // flags the first frames after the change suspect
+      // Flags the first frames after the change suspect.
+      parser_.set_config(frame_config(*fmt_, opt_.link));
       e.kind = Kind::configured;
-      e.detail = "dr," + kvh::format_rate(opt_.link.rate_hz) + " rotfmt," +
-                 std::string(kvh::to_string(opt_.link.rotfmt)) + " tempunits," +
-                 std::string(kvh::to_string(opt_.link.temp_units));
+      // The settings sent ("dr,1000 rotfmt,delta tempunits,C_100"), without enter and leave.
+      for (const auto& st : steps_) {
+        if (fmt_->commands->enter && st.name == fmt_->commands->enter->first) continue;
+        if (fmt_->commands->leave && st.name == fmt_->commands->leave->first) continue;
+        e.detail.append(e.detail.empty() ? "" : " ").append(st.name + "," + st.value);
+      }
     } else {
       e.kind = Kind::config_failed;
       e.error = ec;
       e.detail = failed_detail_;
-      if (connected_) {
+      if (connected_ && codec_ && fmt_->commands->leave) {
         // Best effort: do not leave the device in configuration mode (no output at all).
-        out_ = kvh::encode(kvh::cmd_config(false));
+        out_ = codec_->set(fmt_->commands->leave->first, fmt_->commands->leave->second);
         asio::async_write(port_, asio::buffer(out_),
                           guarded([](boost::system::error_code, std::size_t) {}));
       }
@@ -632,8 +679,11 @@ class SerialGyroscope final : public Gyroscope {
   std::optional<GyroEndpoint> endpoint_;
   int given_fd_ = -1;
   GyroOptions opt_;
-  kvh::FrameParser parser_;
-  kvh::ReplyParser replies_;
+  std::shared_ptr<const devices::FrameFormat> fmt_;
+  desc::FrameParser parser_;
+  std::optional<desc::CommandCodec> codec_;  // when the description has commands
+  std::optional<desc::ReplyParser> replies_;
+  std::uint64_t seq_modulo_ = 0;  // the sequence counter's wrap; 0: the frame has none
   OpenPort sp_;
   asio::posix::stream_descriptor port_;
   asio::steady_timer stall_timer_;
@@ -655,7 +705,7 @@ class SerialGyroscope final : public Gyroscope {
   static constexpr std::chrono::milliseconds kConfirmWait{5};
   int confirms_ = 0;  // short waits before declaring the current stall
   bool holding_ = false;  // frames after a stall, until the stream has caught up
-  std::vector<kvh::GyroSample> held_;
+  std::vector<devices::FrameSample> held_;
   std::uint64_t held_by_seq_ = 0;  // lost frames the sequence shows among them
   std::uint64_t held_reads_ = 0;
   double held_min_estimate_ = 0.0;  // frames lost by device time, the least after any read
@@ -668,7 +718,7 @@ class SerialGyroscope final : public Gyroscope {
   std::uint64_t last_index_in_read_ = 0;
   unsigned generation_ = 0;
   Timestamp last_frame_{};
-  unsigned last_seq_ = 0;
+  std::uint64_t last_seq_ = 0;
   Timestamp last_activity_{};
   Timestamp gap_start_{};
   std::uint64_t gap_offset_ = 0;

@@ -45,9 +45,9 @@ struct StreamArgs {
 
 // What the acquisition itself parsed: the counters now minus those of the frames the rate check
 // timed before the first sample was delivered.
-kvh::ParserCounters counters_since(const kvh::ParserCounters& now,
-                                   const kvh::ParserCounters& before) {
-  kvh::ParserCounters c;
+drivers::GyroLinkCounters counters_since(const drivers::GyroLinkCounters& now,
+                                         const drivers::GyroLinkCounters& before) {
+  drivers::GyroLinkCounters c;
   c.bytes = now.bytes - before.bytes;
   c.frames = now.frames - before.frames;
   c.crc_errors = now.crc_errors - before.crc_errors;
@@ -124,7 +124,7 @@ void run_stream(Context& ctx, const StreamArgs& a) {
   gyro->subscribe_samples([&](const drivers::GyroReading& r) {
     if (finished) return;
     if (csv) {
-      write_decode_fields(*csv, r.frame);
+      write_decode_fields(*csv, r);
       csv->comma();
       csv->fixed(Seconds(r.host_arrival() - t0).count(), 6);
       csv->end_row();
@@ -200,7 +200,7 @@ void run_stream(Context& ctx, const StreamArgs& a) {
   if (csv && !csv->flush())
     throw Failure(kExitFailure, "error writing '" + a.csv + "': " + std::strerror(errno));
   std::fprintf(stderr, "%s\n",
-               kvh::format_summary(counters_since(counters.parser, rate.parser_at_end)).c_str());
+               devices::format_summary(counters_since(counters.parser, rate.parser_at_end)).c_str());
   if (counters.stalls + counters.unplugs > 0)
     std::fprintf(stderr, "stalls=%llu unplugs=%llu reconnects=%llu gap_frames=%llu\n",
                  static_cast<unsigned long long>(counters.stalls),

@@ -94,4 +94,14 @@ void write_decode_fields(CsvOut& out, const protocols::kvh::GyroSample& s) {
   out.f64(s.rate_dps, 10);
 }
 
+void write_decode_fields(CsvOut& out, const drivers::GyroReading& r) {
+  out.u64(r.sequence);
+  out.comma();
+  out.u64(r.status);
+  out.comma();
+  if (r.temperature_c) out.fixed(*r.temperature_c, 2);
+  out.comma();
+  out.f64(r.rate().value, 10);
+}
+
 }  // namespace fogrig::cli

@@ -6,6 +6,7 @@
 #include <optional>
 #include <string>
 
+#include "fogrig/drivers/gyroscope.hpp"
 #include "fogrig/protocols/kvh_parser.hpp"
 
 namespace fogrig::cli {
@@ -56,5 +57,7 @@ class CsvOut {
 void write_decode_row(CsvOut& out, const protocols::kvh::GyroSample& s);
 /// The same four fields without the end of row (a caller appends its own columns).
 void write_decode_fields(CsvOut& out, const protocols::kvh::GyroSample& s);
+/// ... of a delivered reading (its recorded channel; an empty temperature when it has none).
+void write_decode_fields(CsvOut& out, const drivers::GyroReading& r);
 
 }  // namespace fogrig::cli

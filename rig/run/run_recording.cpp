@@ -3,6 +3,7 @@
 #include <cmath>
 #include <cstdio>
 #include <iterator>
+#include <limits>
 
 #include "event_json.hpp"
 
@@ -56,11 +57,11 @@ std::optional<store::Sample> RunRecording::add_sample(const drivers::GyroReading
   s.device_t_ns = static_cast<std::int64_t>(std::llround(r.device_time.count() * 1e9));
   if (!first_device_t_ns_) first_device_t_ns_ = s.device_t_ns;
   last_device_t_ns_ = s.device_t_ns;
-  s.device_seq = r.frame.sequence;
-  s.status = r.frame.status;
-  s.suspect = r.frame.suspect;
-  s.rate_dps = r.frame.rate_dps;
-  s.temperature_c = r.frame.temperature_c;
+  s.device_seq = static_cast<std::uint8_t>(r.sequence & 0xFFu);
+  s.status = store::stored_status(r.status, r.valid());
+  s.suspect = r.suspect();
+  s.rate_dps = r.rate().value;  // the mounting's channel ([mounting] channel)
+  s.temperature_c = r.temperature_c.value_or(std::numeric_limits<double>::quiet_NaN());
   if (!recorder_->add_sample(s)) {
     rejected_ = true;
     return std::nullopt;

@@ -41,7 +41,7 @@ void RunRecorder::write_batch(Batch& b, Statements& prepared) {
       t1 = std::max(t1, s.t_ns);
       d0 = std::min(d0, s.device_t_ns);
       d1 = std::max(d1, s.device_t_ns);
-      invalid += (s.status & 4) == 0 ? 1 : 0;
+      invalid += (s.status & kStatusValidBit) == 0 ? 1 : 0;
       suspect += s.suspect ? 1 : 0;
     }
     SQLite::Statement up(db,

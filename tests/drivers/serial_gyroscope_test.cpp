@@ -93,9 +93,9 @@ TEST_F(Gyro, StreamsFramesFromAPtyOpenedByName) {
   ASSERT_EQ(samples.size(), 50u);
   for (std::size_t i = 0; i < samples.size(); ++i) {
     const auto& s = samples[i];
-    EXPECT_EQ(s.frame.sequence, (120 + i) % 128);
+    EXPECT_EQ(s.sequence, (120 + i) % 128);
     EXPECT_NEAR(s.rate().value, 10.0, 1e-4);
-    EXPECT_NEAR(s.frame.temperature_c, 30.0, 1e-9);
+    EXPECT_NEAR(*s.temperature_c, 30.0, 1e-9);
     EXPECT_TRUE(s.valid());
     EXPECT_FALSE(s.suspect());
     EXPECT_EQ(s.device_index, i);
@@ -128,7 +128,7 @@ TEST_F(Gyro, CountsCorruptionGapsAndResyncOverASocketpair) {
   ASSERT_EQ(::write(sv[1], b.data(), b.size()), static_cast<ssize_t>(b.size()));
   ASSERT_TRUE(run_until(io, [&] { return samples.size() >= 14; }));
   const auto c = g->counters().parser;
-  EXPECT_EQ(kvh::format_summary(c),
+  EXPECT_EQ(fogrig::devices::format_summary(c),
             "frames=14 crc_errors=1 resync_bytes=39 seq_gaps=2 missed=4 invalid=0");
   // The device time counts the missed frames: sample after the gap is device frame 13.
   EXPECT_EQ(samples.back().device_index, 17u);
@@ -148,7 +148,7 @@ TEST_F(Gyro, InactiveCountsButDoesNotDeliver) {
   ASSERT_FALSE(wait(io, [&](auto d) { g->async_activate(d); }));
   pty.write(frames(20, 5));
   ASSERT_TRUE(run_until(io, [&] { return samples.size() >= 5; }));
-  EXPECT_EQ(samples.front().frame.sequence, 20);
+  EXPECT_EQ(samples.front().sequence, 20);
   EXPECT_EQ(samples.front().device_index, 20u);
 }
 
@@ -215,7 +215,7 @@ TEST_F(Gyro, ConfigureSendsTheCommandsAndWaitsForEachEcho) {
   pty.write(frames(5, 3, 42.0, cfg));
   ASSERT_TRUE(run_until(io, [&] { return samples.size() >= 3; }));
   EXPECT_NEAR(samples.back().rate().value, 42.0, 1e-4);
-  EXPECT_NEAR(samples.back().frame.temperature_c, 30.0, 1e-9);
+  EXPECT_NEAR(*samples.back().temperature_c, 30.0, 1e-9);
   EXPECT_FALSE(samples.back().suspect());
 }
 
@@ -389,7 +389,7 @@ TEST_F(PacedGyro, AStallLosingMoreThan128FramesIsCountedByDeviceTime) {
   }
   EXPECT_EQ(jumps, 1u);
   // Every frame's device index is its place in what the device made: the sequence agrees.
-  for (const auto& r : samples) ASSERT_EQ(r.device_index % 128, r.frame.sequence);
+  for (const auto& r : samples) ASSERT_EQ(r.device_index % 128, r.sequence);
   EXPECT_EQ(g->counters().gap_frames, lost - lost % 128);
 }
 
@@ -435,7 +435,7 @@ TEST_F(Gyro, UnplugAndReplugReportsTheGapAndKeepsTheSamples) {
   ASSERT_TRUE(run_until(io, [&] { return samples.size() >= 40; }));
   ASSERT_EQ(samples.size(), 40u);
   for (unsigned i = 0; i < 20; ++i)
-    EXPECT_EQ(samples[i].frame.sequence, i) << "delivered samples are kept";
+    EXPECT_EQ(samples[i].sequence, i) << "delivered samples are kept";
   const auto* gap = find(Kind::gap);
   ASSERT_NE(gap, nullptr);
   EXPECT_EQ(gap->start, samples[19].host_arrival());

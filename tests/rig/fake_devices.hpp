@@ -406,7 +406,7 @@ class FakeGyro final : public drv::Gyroscope {
         if (before_frame) before_frame(sent_);
         if (!streaming_ || state_ != State::active) break;
         drv::GyroReading r = make_reading();
-        r.frame.arrival = std::chrono::steady_clock::now();
+        r.arrival = std::chrono::steady_clock::now();
         ++sent_;
         if (ssink_) ssink_(r);
       }
@@ -416,13 +416,12 @@ class FakeGyro final : public drv::Gyroscope {
 
   drv::GyroReading make_reading() {
     drv::GyroReading r;
-    r.frame.index = sent_;
-    r.frame.device_index = device_index_;
-    r.frame.sequence = static_cast<std::uint8_t>(device_index_ % 128);
-    r.frame.status = 0x04;
-    r.frame.valid = true;
-    r.frame.temperature_c = temperature_c;
-    r.frame.rate_dps = scale * table_.rate(1) + bias_dps;
+    r.index = sent_;
+    r.sequence = device_index_ % 128;
+    r.status = 0x04;
+    r.is_valid = true;
+    r.temperature_c = temperature_c;
+    r.rate_dps[0] = scale * table_.rate(1) + bias_dps;
     r.device_index = device_index_;
     r.device_time = Seconds(static_cast<double>(device_index_) / rate_hz_);
     ++device_index_;
@@ -440,8 +439,8 @@ class FakeGyro final : public drv::Gyroscope {
       auto& q = queue_.front();
       const auto l = lag ? lag(q.index) : std::chrono::microseconds(0);
       if (q.produced + l > now) break;
-      q.reading.frame.arrival = now;
-      q.reading.frame.index = sent_;
+      q.reading.arrival = now;
+      q.reading.index = sent_;
       ++sent_;
       const auto r = q.reading;
       queue_.pop_front();

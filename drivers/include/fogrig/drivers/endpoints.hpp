@@ -2,11 +2,13 @@
 /// Where a device is and how to talk to it: what the executable hands to the driver factories
 /// (rig/cli/context.hpp). Plain data; the fakes ignore it.
 #include <chrono>
+#include <memory>
 #include <cstdint>
 #include <optional>
 #include <string>
 #include <string_view>
 
+#include "fogrig/devices/frame_format.hpp"
 #include "fogrig/protocols/kvh_frame.hpp"
 #include "fogrig/protocols/turntable_map.hpp"
 #include "fogrig/drivers/host_port.hpp"
@@ -74,11 +76,18 @@ struct GyroEndpoint {
 
 /// How the gyro driver behaves.
 struct GyroOptions {
-  /// What the device sends (and, with `configure`, what is sent to it).
+  /// The frame format (a loaded description, docs/devices.md); null: the shipped kvh-format-a.
+  std::shared_ptr<const devices::FrameFormat> format;
+  /// What the device sends (and, with `configure`, what is sent to it): the data rate, and the
+  /// values of the description's settings named "rotfmt" and "tempunits" when it has them (KVH
+  /// Format A's); every other setting at its default.
   protocols::kvh::LinkConfig link;
-  /// Send =config,1 / =dr / =rotfmt / =tempunits / =config,0 at connect (and at every reconnect),
-  /// each confirmed by its echo.
+  /// Send the description's configuration commands at connect (and at every reconnect): enter,
+  /// the data rate, each settable setting, leave (Format A: =config,1 / =dr / =rotfmt /
+  /// =tempunits / =config,0), each confirmed by its echo. Ignored for a format without commands.
   bool configure = false;
+  /// The channel delivered as GyroReading::rate() (a multi-channel gyro: [mounting] channel).
+  std::size_t rate_channel = 0;
   std::chrono::milliseconds command_timeout{1000};  ///< per command, waiting for its echo
   /// No frame for this long (device time) is a stall; zero picks max(200 ms, 10 frame periods).
   std::chrono::milliseconds stall_timeout{0};

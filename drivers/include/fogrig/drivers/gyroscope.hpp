@@ -1,7 +1,10 @@
 #pragma once
 /// The gyro as the rig sees it (STYLE.md §3.5): a lifecycle, samples and link events pushed to
-/// subscribers, live counters. The real device (SerialGyroscope: KVH Format A on a serial port or
-/// pty, docs/protocols.md §1) and the in-process fakes of the rig's unit tests implement it.
+/// subscribers, live counters. The real device (SerialGyroscope: any binary frame a description
+/// declares, docs/devices.md; KVH Format A by default, docs/protocols.md §1) on a serial port or
+/// pty, and the in-process fakes of the rig's unit tests implement it. Readings are neutral
+/// (1 to 3 rate channels in deg/s, validity, temperature, device index and time): nothing here
+/// knows the wire.
 ///
 /// Lifecycle (ros2_control's names):
 /// - Unconfigured: port closed.
@@ -22,34 +25,54 @@
 #include <cmath>
 #include <cstdint>
 #include <cstdio>
+#include <array>
 #include <functional>
+#include <optional>
 #include <string>
 #include <system_error>
 
 #include "fogrig/drivers/errc.hpp"
 #include "fogrig/drivers/units.hpp"
-#include "fogrig/protocols/kvh_parser.hpp"
+#include "fogrig/devices/readings.hpp"
+#include "fogrig/protocols/kvh_frame.hpp"
 
 namespace fogrig::drivers {
 
-/// One good frame as delivered.
+/// One good frame as delivered, in neutral terms (whatever the frame format).
 struct GyroReading {
-  /// The parsed frame: host arrival time (`frame.arrival`, steady clock), device sequence,
-  /// status, temperature, rate, raw Z, the suspect flag (first frames after a configuration
-  /// change).
-  protocols::kvh::GyroSample frame;
+  static constexpr std::size_t kMaxChannels = devices::kMaxChannels;
+  Timestamp arrival{};             ///< host steady clock of the read that completed the frame
+  std::uint64_t index = 0;         ///< good frames before this one on this connection
   /// Frames the device sent before this one since configure, across reconnects (an outage's
-  /// frames: its duration times the data rate, snapped to the sequence modulo 128).
+  /// frames: its duration times the data rate, snapped to the sequence modulo its wrap).
   std::uint64_t device_index = 0;
   /// Rebuilt device time since the first frame: device_index / data rate. Monotonic even when the
   /// host is late.
   Seconds device_time{0.0};
+  std::uint64_t sequence = 0;       ///< the frame counter as sent (0 without one)
+  std::uint64_t status = 0;         ///< the status field as sent (0 without one)
+  bool is_valid = true;             ///< every validity bit of the frame and its channels good
+  bool is_suspect = false;          ///< one of the first frames after a configuration change
+  std::uint32_t missed_before = 0;  ///< frames missing between the previous good frame and this
+  std::size_t channels = 1;         ///< rate channels the frame carries (1..3)
+  std::array<double, kMaxChannels> rate_dps{};  ///< per channel [deg/s]
+  std::array<bool, kMaxChannels> channel_valid{true, true, true};
+  /// The channel recorded as the gyro's rate (GyroOptions::rate_channel: [mounting] channel).
+  std::size_t rate_channel = 0;
+  std::optional<double> temperature_c;   ///< [degC], when the frame carries one
+  std::optional<double> device_clock_s;  ///< the frame's own clock, unwrapped [s], when it has one
 
-  [[nodiscard]] Timestamp host_arrival() const noexcept { return frame.arrival; }
-  [[nodiscard]] DegPerSec rate() const noexcept { return {frame.rate_dps}; }
-  [[nodiscard]] bool valid() const noexcept { return frame.valid; }
-  [[nodiscard]] bool suspect() const noexcept { return frame.suspect; }
+  [[nodiscard]] Timestamp host_arrival() const noexcept { return arrival; }
+  [[nodiscard]] DegPerSec rate() const noexcept {
+    return {rate_dps[rate_channel < kMaxChannels ? rate_channel : 0]};
+  }
+  [[nodiscard]] bool valid() const noexcept { return is_valid; }
+  [[nodiscard]] bool suspect() const noexcept { return is_suspect; }
 };
+
+/// Link health counters of the frame parser (frames, crc_errors, resync_bytes, seq_gaps, missed,
+/// invalid, suspect); devices::format_summary(c) is the summary line.
+using GyroLinkCounters = devices::FrameCounters;
 
 /// Something about the link (not a sample).
 struct GyroEvent {
@@ -85,7 +108,7 @@ struct RateMeasurement {
   bool adopted = false;      ///< RateCheck::adopt took the measured rate
   /// The parser's counters when the measurement ended: frames before it were timed, not
   /// delivered (a summary of what was delivered subtracts these).
-  protocols::kvh::ParserCounters parser_at_end;
+  GyroLinkCounters parser_at_end;
 
   [[nodiscard]] bool measured() const noexcept { return measured_hz > 0.0; }
   /// |measured / assumed - 1|.
@@ -98,7 +121,7 @@ struct RateMeasurement {
 
 /// Live counters: the parser's, summed over every connection, plus the link's.
 struct GyroCounters {
-  protocols::kvh::ParserCounters parser;  ///< frames, crc_errors, resync_bytes, seq_gaps, missed...
+  GyroLinkCounters parser;  ///< frames, crc_errors, resync_bytes, seq_gaps, missed...
   std::uint64_t delivered = 0;            ///< samples given to the subscriber
   std::uint64_t stalls = 0;
   std::uint64_t unplugs = 0;     ///< link_down events

@@ -107,13 +107,24 @@ struct RunInfo {
   std::int64_t rows_not_stored = 0;
 };
 
+/// The stored status's validity bit (samples.status & 4): KVH Format A's Z_VALID bit, the
+/// meaning every database written so far has. For any frame format, bit 2 of the stored status
+/// is the reading's validity (every validity bit of its description good) and the other bits
+/// are the frame's status field as sent (its low byte); for Format A that is the status byte
+/// unchanged (docs/store.md, "samples").
+inline constexpr std::uint8_t kStatusValidBit = 0x04;
+[[nodiscard]] constexpr std::uint8_t stored_status(std::uint64_t status_as_sent, bool valid) noexcept {
+  return static_cast<std::uint8_t>((status_as_sent & 0xFFu & ~std::uint64_t{kStatusValidBit}) |
+                                   (valid ? kStatusValidBit : 0u));
+}
+
 /// One raw gyro sample (table samples).
 struct Sample {
   std::int64_t sample_index = 0;  ///< 0-based, consecutive good frames of the run
   std::int64_t t_ns = 0;          ///< host arrival time since the run start (monotonic)
   std::int64_t device_t_ns = 0;   ///< device time from the sequence counter (counts missed frames)
-  std::uint8_t device_seq = 0;    ///< 0..127
-  std::uint8_t status = 0;        ///< raw status byte
+  std::uint8_t device_seq = 0;    ///< the frame counter's low byte (Format A: 0..127)
+  std::uint8_t status = 0;        ///< stored_status(): bit 2 the validity, else as sent
   bool suspect = false;           ///< first frames after a configuration change
   double rate_dps = 0.0;          ///< not finite: stored as NULL (read back as NaN)
   double temperature_c = 0.0;     ///< idem
