@@ -19,7 +19,7 @@ add_library(fogrig::mocks ALIAS fogrig_mocks)
 target_include_directories(fogrig_mocks PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/include)
 target_link_libraries(fogrig_mocks
   PUBLIC fogrig::protocols fogrig::driver_api
-  PRIVATE tomlplusplus::tomlplusplus spdlog::spdlog Threads::Threads
+  PRIVATE fogrig::devices tomlplusplus::tomlplusplus spdlog::spdlog Threads::Threads
           fogrig::warnings)
 
 add_executable(fogrig-mock app/main.cpp)

@@ -16,6 +16,16 @@ int main(int argc, char** argv) {
                  "serve Modbus RTU on a pty reachable at the symlink LINK");
   app.add_option("--fog-pty", o.fog_link,
                  "stream KVH frames on a pty reachable at the symlink LINK");
+  app.add_option("--gyro-device", o.gyro_device,
+                 "serve the gyro frames and commands of this description (a shipped name or a "
+                 "file; docs/devices.md; default kvh-format-a)");
+  double gyro_rate = 0.0;
+  auto* gyro_rate_opt =
+      app.add_option("--gyro-rate", gyro_rate,
+                     "stream at HZ (default: the config's fog.data_rate_hz, else the "
+                     "description's default rate)")
+          ->check(CLI::Validator(fogrig::input::number_check({.low = 1e-3, .high = 1e6}),
+                                 "in [0.001, 1000000]"));
   app.add_option("--config", o.config_path, "TOML configuration (docs/mock.md)")
       ->check(CLI::ExistingFile);
   auto* seed_opt = app.add_option("--seed", seed, "random seed (default: the config's, else 1)");
@@ -44,5 +54,6 @@ int main(int argc, char** argv) {
   if (*seed_opt) o.seed = seed;
   if (*speed_opt) o.speed = speed;
   if (*idle_opt) o.idle_timeout_s = idle_s;
+  if (*gyro_rate_opt) o.gyro_rate_hz = gyro_rate;
   return fogrig::mocks::run_mock(o);
 }

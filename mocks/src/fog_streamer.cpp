@@ -62,7 +62,7 @@ void FogStreamer::disconnect_for(std::chrono::milliseconds d) noexcept {
 
 void FogStreamer::set_cap() {
   const double bytes_per_s =
-      static_cast<double>(protocols::kvh::kFrameSize) * device_.data_rate_hz() * speed_;
+      static_cast<double>(device_.format().length) * device_.data_rate_hz() * speed_;
   cap_bytes_ =
       static_cast<std::size_t>(std::clamp(buffer_s_ * bytes_per_s, 65536.0, 256.0 * 1024 * 1024));
 }

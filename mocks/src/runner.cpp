@@ -18,6 +18,7 @@
 #include <thread>
 #include <variant>
 
+#include "fogrig/devices/description.hpp"
 #include "fogrig/drivers/host_port.hpp"
 #include "fogrig/mocks/bench.hpp"
 #include "fogrig/mocks/config.hpp"
@@ -27,6 +28,7 @@
 #include "fogrig/mocks/modbus_slave.hpp"
 #include "fogrig/mocks/sim_clock.hpp"
 #include "fogrig/mocks/truth_log.hpp"
+#include "fogrig/protocols/described_frame.hpp"
 
 namespace fogrig::mocks {
 namespace {
@@ -225,6 +227,39 @@ int run_mock(const RunOptions& opt) {
   if (opt.seed) b.cfg.seed = *opt.seed;
   if (opt.speed) b.cfg.speed = *opt.speed;
   if (opt.idle_timeout_s) b.cfg.modbus.idle_timeout_s = *opt.idle_timeout_s;
+  if (!opt.gyro_device.empty()) {
+    // The description fixes the frame and the line: its baud replaces fog.baud.
+    try {
+      auto r = devices::load_description(opt.gyro_device);
+      for (const auto& d : r.diagnostics)
+        if (d.severity == devices::Severity::error)
+          std::fprintf(stderr, "fogrig-mock: %s\n", devices::format_diagnostic(d).c_str());
+      if (!r.ok() || !r.description->gyro) {
+        std::fprintf(stderr, "fogrig-mock: --gyro-device %s: %s\n", opt.gyro_device.c_str(),
+                     r.ok() ? "not a gyro frame description" : "invalid description");
+        return 2;
+      }
+      b.cfg.fog.format = r.description->gyro;
+      b.cfg.fog.baud = b.cfg.fog.format->link.baud;
+      // Without --gyro-rate or a config, the description's default rate.
+      if (!opt.gyro_rate_hz && opt.config_path.empty())
+        b.cfg.fog.data_rate_hz = b.cfg.fog.format->rate.default_hz;
+    } catch (const std::system_error& e) {
+      std::fprintf(stderr, "fogrig-mock: --gyro-device %s: %s\n", opt.gyro_device.c_str(), e.what());
+      return 2;
+    }
+  }
+  if (opt.gyro_rate_hz) b.cfg.fog.data_rate_hz = *opt.gyro_rate_hz;
+  if (!opt.gyro_device.empty() || opt.gyro_rate_hz) {
+    const auto& f = b.cfg.fog.format ? *b.cfg.fog.format : *devices::shipped_gyro(devices::kDefaultGyro);
+    const double hz = b.cfg.fog.data_rate_hz;
+    if (hz < f.rate.min_hz || hz > f.rate.max_hz ||
+        !protocols::desc::link_budget(f, hz, b.cfg.fog.baud).feasible) {
+      std::fprintf(stderr, "fogrig-mock: gyro data rate %g Hz: %s takes %g..%g Hz at %u baud\n", hz,
+                   f.name.c_str(), f.rate.min_hz, f.rate.max_hz, b.cfg.fog.baud);
+      return 2;
+    }
+  }
   if (!opt.rtu_link.empty() && opt.rtu_link == opt.fog_link) {
     std::fprintf(stderr, "fogrig-mock: --rtu-pty and --fog-pty need two different paths\n");
     return 2;

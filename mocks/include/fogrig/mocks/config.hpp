@@ -4,6 +4,7 @@
 /// present at start. Every field has a default, so an empty file (or no file) is a working bench.
 /// The TOML layout and every key are documented in docs/mock.md.
 #include <array>
+#include <memory>
 #include <cstdint>
 #include <optional>
 #include <stdexcept>
@@ -11,6 +12,7 @@
 #include <string_view>
 #include <vector>
 
+#include "fogrig/devices/frame_format.hpp"
 #include "fogrig/protocols/kvh_frame.hpp"
 #include "fogrig/protocols/turntable_map.hpp"
 
@@ -90,6 +92,9 @@ struct FogErrorParams {
 [[nodiscard]] const std::vector<std::string>& fog_preset_names();
 
 struct FogConfig {
+  /// The frame format served (--gyro-device); null: the shipped kvh-format-a. rotfmt and
+  /// temp_units set the description's settings of those names when it has them.
+  std::shared_ptr<const devices::FrameFormat> format;
   std::string preset = "tactical";
   FogErrorParams model{};
   double data_rate_hz = 1000.0;

@@ -1,8 +1,11 @@
 #pragma once
-/// The simulated KVH gyro as a byte-level device (docs/protocols.md §1), without I/O: it turns
-/// sampled periods into Format A frames (the protocols/ encoder), answers the ASCII command set
-/// (protocols/ CommandParser, encode_echo, encode_error, encode_bit_reply), keeps the sequence
-/// counter, injects link faults, and counts exactly what it put on the wire.
+/// The simulated gyro as a byte-level device, without I/O: it turns sampled periods into the
+/// frames of a description (FogConfig::format, docs/devices.md; KVH Format A by default,
+/// docs/protocols.md §1) with protocols/' desc::FrameEncoder, answers the description's text
+/// commands (desc::CommandCodec: enter/leave, the data rate, each setting, binary replies),
+/// keeps the sequence counter, injects link faults, and counts exactly what it put on the wire.
+/// The FOG model is single-axis: its rate goes on the description's first channel (the rig's
+/// default [mounting] channel), any other channel carries 0.
 ///
 /// Sequence: +1 for every period sampled while streaming, whether or not the frame reaches the
 /// wire (a stall, a full buffer or a pulled cable loses frames, and the gap shows); frozen in
@@ -17,7 +20,8 @@
 #include "fogrig/mocks/bench.hpp"
 #include "fogrig/mocks/config.hpp"
 #include "fogrig/mocks/fog_model.hpp"
-#include "fogrig/protocols/kvh_commands.hpp"
+#include "fogrig/protocols/described_commands.hpp"
+#include "fogrig/protocols/described_frame.hpp"
 #include "fogrig/protocols/kvh_frame.hpp"
 
 namespace fogrig::mocks {
@@ -69,6 +73,8 @@ class FogDevice {
   using Bytes = std::vector<std::uint8_t>;
 
   FogDevice(const FogConfig& cfg, std::uint64_t seed);
+  FogDevice(const FogDevice&) = delete;  // the line parser points at the codec
+  FogDevice& operator=(const FogDevice&) = delete;
 
   /// Bytes from the host. Replies go to `out`; returns the new data rate when `=dr` set one.
   std::optional<double> receive(std::span<const std::uint8_t> bytes, Bytes& out);
@@ -82,29 +88,31 @@ class FogDevice {
   [[nodiscard]] FogFaults& faults() noexcept { return faults_; }
   [[nodiscard]] const FogStats& stats() const noexcept { return stats_; }
   [[nodiscard]] bool config_mode() const noexcept { return config_mode_; }
-  [[nodiscard]] double data_rate_hz() const noexcept { return rate_hz_; }
-  [[nodiscard]] protocols::kvh::LinkConfig link_config() const noexcept {
-    return {rotfmt_, rate_hz_, temp_units_};
-  }
+  [[nodiscard]] double data_rate_hz() const noexcept { return cfg_.rate_hz; }
+  /// Format A's view of the settings (rotfmt, tempunits); defaults for a format without them.
+  [[nodiscard]] protocols::kvh::LinkConfig link_config() const noexcept;
+  [[nodiscard]] const devices::FrameFormat& format() const noexcept { return *fmt_; }
+  [[nodiscard]] const protocols::desc::FrameConfig& frame_config() const noexcept { return cfg_; }
   [[nodiscard]] const FogModel& model() const noexcept { return model_; }
   /// "key=value ..." of stats() (the STATS line's fog part).
   [[nodiscard]] std::string stats_text() const;
 
  private:
-  void reply(const protocols::kvh::Command& c, Bytes& out, std::optional<double>& new_rate);
+  void reply(const protocols::desc::TextCommand& c, Bytes& out, std::optional<double>& new_rate);
   void apply_ber(Bytes& frame, bool& header_hit, bool& payload_hit);
   bool chance(double p);
 
   FogModel model_;
   std::mt19937_64 rng_;  // faults
   std::uniform_real_distribution<double> uniform_{0.0, 1.0};
-  protocols::kvh::CommandParser parser_;
+  std::shared_ptr<const devices::FrameFormat> fmt_;
+  protocols::desc::FrameConfig cfg_;  // the data rate and the settings in effect
+  protocols::desc::FrameEncoder encoder_;
+  std::optional<protocols::desc::CommandCodec> codec_;
+  std::optional<protocols::desc::CommandLineParser> parser_;
   FogFaults faults_;
   FogStats stats_;
-  double rate_hz_;
   unsigned baud_;
-  protocols::kvh::RotFmt rotfmt_;
-  protocols::kvh::TempUnits temp_units_;
   bool config_mode_ = false;
   std::uint64_t seq_index_ = 0;  // frames made, plus jumps
   bool have_last_good_ = false;

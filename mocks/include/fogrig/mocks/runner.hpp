@@ -17,6 +17,9 @@ struct RunOptions {
   std::optional<std::uint64_t> seed;
   std::optional<double> speed;
   std::optional<double> idle_timeout_s;  ///< --idle-timeout: overrides modbus.idle_timeout_s
+  /// --gyro-device: the gyro description served (shipped name or path; "" = kvh-format-a).
+  std::string gyro_device;
+  std::optional<double> gyro_rate_hz;  ///< --gyro-rate: overrides fog.data_rate_hz
   std::string log_level = "info";
 };
 
