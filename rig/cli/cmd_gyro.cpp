@@ -20,6 +20,7 @@
 #include "async_run.hpp"
 #include "cli.hpp"
 #include "context.hpp"
+#include "fogrig/devices/description.hpp"
 #include "fogrig/protocols/kvh_commands.hpp"
 #include "gyro_options.hpp"
 
@@ -41,6 +42,8 @@ struct StreamArgs {
   double stall_ms = 0.0;
   bool rate_auto = false;  ///< --rate-hz auto
   double speed = 1.0;      ///< --speed: fogrig-mock's, the device clock's factor
+  std::string gyro_device;  ///< --gyro-device: the frame description ("" = kvh-format-a)
+  bool baud_given = false;
 };
 
 // What the acquisition itself parsed: the counters now minus those of the frames the rate check
@@ -85,6 +88,22 @@ void run_stream(Context& ctx, const StreamArgs& a) {
   drivers::GyroOptions o;
   o.link = a.link.config();
   o.configure = a.configure;
+  unsigned baud = a.baud;
+  if (!a.gyro_device.empty()) {
+    devices::LoadResult d;
+    try {
+      d = devices::load_description(a.gyro_device);
+    } catch (const std::system_error& e) {
+      throw Failure(kExitUsage, "--gyro-device " + a.gyro_device + ": " + e.what());
+    }
+    for (const auto& diag : d.diagnostics)
+      std::fprintf(stderr, "%s\n", devices::format_diagnostic(diag).c_str());
+    if (!d.ok() || !d.description->gyro)
+      throw Failure(kExitUsage, "--gyro-device " + a.gyro_device + ": " +
+                                    (d.ok() ? "not a gyro frame description" : "does not load"));
+    o.format = d.description->gyro;
+    if (!a.baud_given) baud = o.format->link.baud;  // the description's line
+  }
   if (a.stall_ms > 0)
     o.stall_timeout = std::chrono::milliseconds(static_cast<long long>(a.stall_ms));
   if (a.rate_auto && a.configure)
@@ -97,15 +116,16 @@ void run_stream(Context& ctx, const StreamArgs& a) {
   o.rate_check = a.rate_auto ? drivers::GyroOptions::RateCheck::adopt
                              : drivers::GyroOptions::RateCheck::refuse;
   o.device_speed = a.speed;
-  const auto budget = kvh::link_budget(o.link.rate_hz, a.baud);
-  if (!a.rate_auto && !budget.feasible)
+  const auto format = o.format ? o.format : devices::shipped_gyro(devices::kDefaultGyro);
+  const double bits_per_s = format->bits_per_s(o.link.rate_hz);
+  if (!a.rate_auto && bits_per_s > static_cast<double>(baud))
     throw Failure(kExitUsage, "--rate-hz " + kvh::format_rate(o.link.rate_hz) + " needs " +
-                                  std::to_string(static_cast<long long>(budget.bits_per_s)) +
-                                  " bit/s, more than --baud " + std::to_string(a.baud) +
+                                  std::to_string(static_cast<long long>(bits_per_s)) +
+                                  " bit/s, more than --baud " + std::to_string(baud) +
                                   " carries");
 
   boost::asio::io_context io;
-  auto gyro = ctx.make_gyroscope(io, drivers::GyroEndpoint{a.port, a.baud, a.parity[0]}, o);
+  auto gyro = ctx.make_gyroscope(io, drivers::GyroEndpoint{a.port, baud, a.parity[0]}, o);
   bool finished = false;
   std::uint64_t got = 0;
   std::optional<drivers::GyroCounters> at_finish;
@@ -218,7 +238,11 @@ void add_gyro_command(CLI::App& app, Context& ctx) {
   auto* sub =
       gyro->add_subcommand("stream", "Acquire samples from a gyro and print the link counters");
   sub->add_option("--port", a->port, "Serial port or pty (e.g. /dev/ttyUSB0)")->required();
-  sub->add_option("--baud", a->baud, "Baud rate")->capture_default_str();
+  auto* baud_opt = sub->add_option("--baud", a->baud,
+                                   "Baud rate (default: the description's; Format A 921600)");
+  sub->add_option("--gyro-device", a->gyro_device,
+                  "Frame description: a shipped name or a file (docs/devices.md; default "
+                  "kvh-format-a)");
   sub->add_option("--parity", a->parity, "N (8N1) or E (8E1)")
       ->check(CLI::IsMember({"N", "E"}))
       ->capture_default_str();
@@ -254,7 +278,10 @@ void add_gyro_command(CLI::App& app, Context& ctx) {
       "acquisition, 1 when the port cannot be opened, the device does not confirm its "
       "configuration\n"
       "or sends at another rate than --rate-hz, 2 on bad arguments.");
-  sub->callback([&ctx, a] { run_stream(ctx, *a); });
+  sub->callback([&ctx, a, baud_opt] {
+    a->baud_given = baud_opt->count() > 0;
+    run_stream(ctx, *a);
+  });
 }
 
 }  // namespace fogrig::cli

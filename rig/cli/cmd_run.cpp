@@ -33,6 +33,7 @@ struct RunArgs {
   std::optional<store::RunId> resume;
   std::string table_tcp;    ///< --table HOST:PORT
   std::string gyro_port;    ///< --gyro PATH
+  std::string gyro_device;  ///< --gyro-device FILE
   std::string mock_config;  ///< --mock-config FILE
   std::string mock_truth;   ///< --mock-truth FILE
   bool quiet = false;
@@ -72,6 +73,7 @@ void run_plan(RunArgs a, Context& ctx) {
   so.mock_truth = a.mock_truth;
   so.table_tcp = a.table_tcp;
   so.gyro_port = a.gyro_port;
+  so.gyro_device = a.gyro_device;
   so.monitor = a.monitor;
   so.resume = a.resume;
   so.migration_progress = migration_progress(a.db);
@@ -165,6 +167,9 @@ void add_run_command(CLI::App& app, Context& ctx) {
                  "run linked to it by resume_of)");
   sub->add_option("--table", a->table_tcp, "Table at HOST:PORT (Modbus TCP) instead of the plan's");
   sub->add_option("--gyro", a->gyro_port, "Gyro serial port / pty instead of the plan's");
+  sub->add_option("--gyro-device", a->gyro_device,
+                  "Gyro frame description (a shipped name or a file; docs/devices.md) instead of "
+                  "the plan's; --mock serves it too");
   sub->add_option("--mock-config", a->mock_config, "With --mock: fogrig-mock --config FILE");
   sub->add_option("--mock-truth", a->mock_truth, "With --mock: fogrig-mock --truth FILE");
   sub->add_flag("-q,--quiet", a->quiet, "No in-place progress line (plain log lines)");

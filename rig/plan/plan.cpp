@@ -3,8 +3,11 @@
 #include <nlohmann/json.hpp>
 
 #include <cmath>
+#include <filesystem>
 #include <stdexcept>
+#include <system_error>
 
+#include "fogrig/devices/description.hpp"
 #include "fogrig/drivers/host_port.hpp"
 #include "fogrig/rig/plan_loader.hpp"
 
@@ -151,6 +154,101 @@ void apply_overrides(Plan& plan, const EndpointOverrides& o) {
   if (o.gyro_baud) plan.devices.gyro.baud = *o.gyro_baud;
 }
 
+namespace {
+
+std::string at(const SourceRef& w) {
+  devices::Diagnostic d;
+  d.where = w;
+  const std::string s = devices::format_diagnostic(d, "");
+  // "FILE:LINE:COLUMN: error: " without the severity: the caller's message follows.
+  const auto cut = s.find(" error: ");
+  return cut == std::string::npos ? std::string() : s.substr(0, cut + 1);
+}
+
+}  // namespace
+
+std::vector<std::string> apply_gyro_device(Plan& plan, const std::string& spec,
+                                           const std::string& base_dir, const SourceRef& where) {
+  auto& g = plan.devices.gyro;
+  devices::LoadResult r;
+  try {
+    r = devices::load_description(spec, base_dir);
+  } catch (const std::system_error& e) {
+    throw GyroDeviceError(where, at(where) + "devices.gyro: device = \"" + spec + "\": " + e.what(), "devices.gyro: device = \"" + spec + "\": " + e.what());
+  }
+  if (!r.ok()) {
+    std::string first;
+    for (const auto& d : r.diagnostics)
+      if (d.severity == devices::Severity::error) {
+        first = devices::format_diagnostic(d);
+        break;
+      }
+    throw GyroDeviceError(where, at(where) + "devices.gyro: device = \"" + spec +
+                                "\" does not load: " + first, "devices.gyro: device = \"" + spec +
+                                "\" does not load: " + first);
+  }
+  if (!r.description->gyro)
+    throw GyroDeviceError(where, at(where) + "devices.gyro: device = \"" + spec + "\" is a " +
+                                std::string(devices::to_string(r.description->kind)) +
+                                " description, not a gyro frame", "devices.gyro: device = \"" + spec + "\" is a " +
+                                std::string(devices::to_string(r.description->kind)) +
+                                " description, not a gyro frame");
+  g.device = spec;
+  g.device_where = where;
+  g.device_file = devices::is_shipped_name(spec)
+                      ? spec
+                      : std::filesystem::absolute(std::filesystem::path(base_dir) / spec)
+                            .lexically_normal()
+                            .string();
+  if (std::filesystem::path(spec).is_absolute()) g.device_file = spec;
+  g.format = r.description->gyro;
+  const auto& f = *g.format;
+  // The description fixes the frame and the line.
+  g.baud = f.link.baud;
+  g.configure = f.commands.has_value();
+  g.link.rotfmt = protocols::kvh::RotFmt::delta;
+  g.link.temp_units = protocols::kvh::TempUnits::C_100;
+  if (const int i = f.find_setting("rotfmt"); i >= 0)
+    if (auto v = protocols::kvh::parse_rotfmt(f.settings[static_cast<std::size_t>(i)].values
+                                                  [f.settings[static_cast<std::size_t>(i)].default_index]))
+      g.link.rotfmt = *v;
+  if (const int i = f.find_setting("tempunits"); i >= 0)
+    if (auto v = protocols::kvh::parse_temp_units(f.settings[static_cast<std::size_t>(i)].values
+                                                      [f.settings[static_cast<std::size_t>(i)].default_index]))
+      g.link.temp_units = *v;
+  std::vector<std::string> notes;
+  if (!g.link_keys.empty()) {
+    std::string keys;
+    for (const auto& k : g.link_keys) keys.append(keys.empty() ? "" : ", ").append(k);
+    notes.push_back("devices.gyro: " + keys + " ignored: the description " + f.name +
+                    " fixes the frame and the line (baud " + std::to_string(f.link.baud) +
+                    (f.commands ? ", configured by its commands" : ", no commands") + ")");
+  }
+  resolve_gyro_channel(plan);
+  return notes;
+}
+
+void resolve_gyro_channel(Plan& plan) {
+  auto& m = plan.mounting;
+  const auto& g = plan.devices.gyro;
+  const auto f = g.format ? g.format : devices::shipped_gyro(devices::kDefaultGyro);
+  if (m.channel.empty()) {
+    m.channel_index = 0;
+    return;
+  }
+  const int i = f->find_channel(m.channel);
+  if (i < 0) {
+    std::string names;
+    for (const auto& c : f->channels) names.append(names.empty() ? "" : ", ").append(c.field.name);
+    throw GyroDeviceError(m.channel_where, at(m.channel_where) + "mounting: channel = \"" + m.channel +
+                                "\" is not a channel of the gyro " + f->name + " (its channels: " +
+                                names + ")", "mounting: channel = \"" + m.channel +
+                                "\" is not a channel of the gyro " + f->name + " (its channels: " +
+                                names + ")");
+  }
+  m.channel_index = static_cast<std::size_t>(i);
+}
+
 std::string params_json(const FilterSpec& f) {
   return nlohmann::json(f.params).dump();
 }
@@ -184,6 +282,7 @@ std::string devices_json(const Plan& p) {
                {"temp_units", std::string(protocols::kvh::to_string(g.link.temp_units))},
                {"configure", g.configure},
                {"stall_timeout_ms", g.stall_timeout.count()}};
+  if (!g.device.empty()) gyro["device"] = g.device;  // the frame description (docs/devices.md)
   json limits = json::object();
   for (int axis = 1; axis <= protocols::turntable::kAxisCount; ++axis) {
     const auto& L = p.axis_limits(axis);
@@ -204,13 +303,14 @@ std::string devices_json(const Plan& p) {
   if (il.temperature_range_c)
     interlocks["temperature_range_c"] = {il.temperature_range_c->first,
                                          il.temperature_range_c->second};
+  json mounting = {{"input_axis", m.input_axis},
+                   {"polarity", m.polarity},
+                   {"orientation", to_string(m.orientation)},
+                   {"latitude_deg", m.latitude_deg}};
+  if (!m.channel.empty()) mounting["channel"] = m.channel;
   return json{{"table", table},
               {"gyro", gyro},
-              {"mounting",
-               {{"input_axis", m.input_axis},
-                {"polarity", m.polarity},
-                {"orientation", to_string(m.orientation)},
-                {"latitude_deg", m.latitude_deg}}},
+              {"mounting", mounting},
               {"limits", limits},
               {"interlocks", interlocks},
               {"profile", p.devices.profile_path}}

@@ -271,6 +271,13 @@ void Loader::read_gyro(Section& s) {
     if (p->v.empty()) rep_.error(p->where, "devices.gyro: 'port' is empty");
     g.port = p->v;
   }
+  if (auto d = s.string("device")) {
+    if (d->v.empty()) rep_.error(d->where, "devices.gyro: 'device' is empty");
+    g.device = d->v;
+    g.device_where = d->where;
+  }
+  for (const char* k : {"rotfmt", "temp_units", "baud", "configure"})
+    if (s.has(k)) g.link_keys.emplace_back(k);
   if (auto b = s.integer("baud")) {
     if (b->v <= 0 || b->v > 16000000)
       rep_.error(b->where, "devices.gyro: 'baud' must be in 1..16000000");
@@ -335,7 +342,24 @@ void Loader::read_mounting(Section& top) {
     else
       mt.latitude_deg = l->v;
   }
+  if (auto c = s.string("channel")) {
+    mt.channel = c->v;
+    mt.channel_where = c->where;
+  }
   s.finish();
+  // The gyro's description (devices.gyro.device) and the channel recorded from it.
+  auto& g = plan_.devices.gyro;
+  try {
+    if (!g.device.empty()) {
+      const auto base = std::filesystem::path(g.device_where.file).parent_path().string();
+      for (auto& note : apply_gyro_device(plan_, g.device, base, g.device_where))
+        rep_.warning(g.device_where, "note: " + note);
+    } else {
+      resolve_gyro_channel(plan_);
+    }
+  } catch (const GyroDeviceError& e) {
+    rep_.error(e.where, e.reason);
+  }
 }
 
 void Loader::read_limits(Section& top) {

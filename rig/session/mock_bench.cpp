@@ -42,6 +42,16 @@ MockBench::MockBench(const Options& o) {
                                 "--speed", speed,   "--log-level", o.log_level};
   if (!o.config.empty()) args.insert(args.end(), {"--config", o.config});
   if (!o.truth.empty()) args.insert(args.end(), {"--truth", o.truth});
+  if (!o.gyro_device.empty()) {
+    // A described gyro streams at the plan's rate from the start (one without commands is
+    // never told it).
+    args.insert(args.end(), {"--gyro-device", o.gyro_device});
+    if (o.gyro_rate_hz > 0.0) {
+      char rate[32];
+      std::snprintf(rate, sizeof rate, "%.17g", o.gyro_rate_hz);
+      args.insert(args.end(), {"--gyro-rate", rate});
+    }
+  }
 
   int out[2];
   if (::pipe2(out, O_CLOEXEC) != 0)

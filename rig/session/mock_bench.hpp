@@ -19,6 +19,8 @@ class MockBench {
     std::string config;  ///< --config FILE ("" = defaults)
     std::string truth;   ///< --truth FILE ("" = none)
     std::string log_level = "warn";
+    std::string gyro_device;   ///< --gyro-device (shipped name or absolute path; "" = default)
+    double gyro_rate_hz = 0.0;  ///< --gyro-rate (0 = the mock's default)
     std::chrono::milliseconds ready_timeout{20000};
   };
   /// Starts the mock and waits for READY; throws SessionError (bench) naming what went wrong.

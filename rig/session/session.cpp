@@ -39,8 +39,11 @@ drivers::GyroEndpoint gyro_endpoint(const plan::GyroLink& g) {
   return ge;
 }
 
-drivers::GyroOptions gyro_options(const plan::GyroLink& g, double speed) {
+drivers::GyroOptions gyro_options(const plan::GyroLink& g, const plan::Mounting& m,
+                                  double speed) {
   drivers::GyroOptions go;
+  go.format = g.format;  // null: the shipped kvh-format-a
+  go.rate_channel = m.channel_index;
   go.link = g.link;
   go.configure = g.configure;
   go.stall_timeout = g.stall_timeout;
@@ -125,10 +128,24 @@ std::unique_ptr<Session> Session::open(plan::Plan p, const SessionOverrides& a,
                    plan_file.c_str(), static_cast<long long>(*a.resume));
   }
 
+  // --gyro-device replaces the plan's gyro description (and re-resolves [mounting] channel).
+  if (!a.gyro_device.empty()) {
+    devices::SourceRef where;
+    where.file = "--gyro-device";
+    try {
+      for (const auto& note : plan::apply_gyro_device(p, a.gyro_device, ".", where))
+        std::fprintf(a.err, "note: %s\n", note.c_str());
+    } catch (const plan::GyroDeviceError& e) {
+      throw input_error(e.what());
+    }
+  }
+
   // The bench: fogrig-mock (stopped by the destructor whatever happens) or the plan's devices.
   plan::EndpointOverrides ov;
   if (a.mock) {
     MockBench::Options mo;
+    mo.gyro_device = p.devices.gyro.device_file;
+    mo.gyro_rate_hz = p.devices.gyro.link.rate_hz;
     mo.executable = a.mock_executable;
     mo.speed = a.speed;
     mo.config = a.mock_config;
@@ -158,7 +175,7 @@ std::unique_ptr<Session> Session::open(plan::Plan p, const SessionOverrides& a,
   const auto& dev = s->plan_.devices;
   s->table_ = devices.make_turntable(s->io_, table_endpoint(dev.table), table_options(dev.table));
   s->gyro_ =
-      devices.make_gyroscope(s->io_, gyro_endpoint(dev.gyro), gyro_options(dev.gyro, a.speed));
+      devices.make_gyroscope(s->io_, gyro_endpoint(dev.gyro), gyro_options(dev.gyro, s->plan_.mounting, a.speed));
 
   if (s->monitor_) {
     s->monitor_->start();

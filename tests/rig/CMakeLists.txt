@@ -31,3 +31,9 @@ fogrig_add_tests(fogrig_rig_calibration_e2e_tests LABEL integration TIMEOUT 300
   SOURCES cli_calibration_e2e_test.cpp
   LIBS fogrig::rig SQLiteCpp nlohmann_json::nlohmann_json
   DEPENDS fogrig fogrig-mock)
+
+# Issue 19: the demo against fogrig-mock with each shipped gyro description (--gyro-device).
+fogrig_add_tests(fogrig_rig_gyro_device_tests LABEL integration TIMEOUT 120
+  SOURCES cli_run_gyro_devices_test.cpp
+  LIBS SQLiteCpp
+  DEPENDS fogrig fogrig-mock)

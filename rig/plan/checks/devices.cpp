@@ -1,11 +1,14 @@
-// The gyro link against its serial line: a data rate the protocol carries, the link budget
-// (36-byte frames at the baud) and rates the DSP-1760 itself accepts (docs/plans.md, "Devices").
+// The gyro link against its serial line and its description (devices.gyro.device, default
+// kvh-format-a): a data rate the description carries, the link budget (its frame length at the
+// baud) and the rates the real device accepts (docs/plans.md, "Devices"; docs/devices.md).
+#include <algorithm>
 #include <cstdio>
 #include <string>
 #include <utility>
 #include <vector>
 
 #include "checks.hpp"
+#include "fogrig/devices/description.hpp"
 #include "fogrig/rig/plan_loader.hpp"
 
 namespace fogrig::rig::plan {
@@ -23,30 +26,37 @@ std::vector<Diagnostic> check_devices(const Plan& plan) {
   const auto& g = plan.devices.gyro;
   const double rate = g.link.rate_hz;
   if (rate == 0.0) return out;  // missing: reported by the loader
-  const auto lb = protocols::kvh::link_budget(rate, g.baud);
+  // Against the gyro's description (devices.gyro.device; default the shipped kvh-format-a).
+  const auto fp = g.format ? g.format : devices::shipped_gyro(devices::kDefaultGyro);
+  const auto& f = *fp;
+  const bool format_a = !g.format;  // the messages name the DSP-1760 as they always have
+  const double bits_per_s = f.bits_per_s(rate);
+  const double utilisation = g.baud > 0 ? bits_per_s / static_cast<double>(g.baud) : 0.0;
   char pct[32];
-  std::snprintf(pct, sizeof pct, "%.0f %%", lb.utilisation * 100.0);
-  if (rate < protocols::kvh::kMinRateHz || rate > protocols::kvh::kMaxRateHz) {
+  std::snprintf(pct, sizeof pct, "%.0f %%", utilisation * 100.0);
+  if (rate < f.rate.min_hz || rate > f.rate.max_hz) {
     add(Severity::error, "devices.gyro: rate_hz = " + num(rate) + " is outside " +
-                             num(protocols::kvh::kMinRateHz) + ".." +
-                             num(protocols::kvh::kMaxRateHz) + " Hz");
+                             num(f.rate.min_hz) + ".." + num(f.rate.max_hz) + " Hz" +
+                             (format_a ? "" : " (" + f.name + ")"));
     return out;
   }
-  if (!lb.feasible) {
-    add(Severity::error, "devices.gyro: rate_hz = " + num(rate) + " needs " + num(lb.bits_per_s) +
-                             " bit/s (36-byte frames, 10 bits a byte), " + pct + " of baud = " +
-                             std::to_string(g.baud) + "; raise the baud or lower the rate");
-  } else if (lb.utilisation > 0.8) {
+  if (utilisation > 1.0) {
+    add(Severity::error, "devices.gyro: rate_hz = " + num(rate) + " needs " + num(bits_per_s) +
+                             " bit/s (" + std::to_string(f.length) + "-byte frames, " +
+                             std::to_string(f.link.bits_per_byte) + " bits a byte), " + pct +
+                             " of baud = " + std::to_string(g.baud) +
+                             "; raise the baud or lower the rate");
+  } else if (utilisation > 0.8) {
     add(Severity::warning, "devices.gyro: rate_hz = " + num(rate) + " uses " + pct + " of baud = " +
                                std::to_string(g.baud) + "; little margin for command replies");
   }
-  if (!protocols::kvh::is_device_rate(rate)) {
+  const auto& accepted = f.rate.device_hz;
+  if (!accepted.empty() && std::find(accepted.begin(), accepted.end(), rate) == accepted.end()) {
     std::string list;
-    for (const double r : protocols::kvh::kDeviceRatesHz)
-      list.append(list.empty() ? "" : ", ").append(num(r));
-    add(Severity::warning, "devices.gyro: rate_hz = " + num(rate) +
-                               " is not a rate the DSP-1760 accepts (" + list +
-                               " Hz); only the mock or another gyro will stream it");
+    for (const double r : accepted) list.append(list.empty() ? "" : ", ").append(num(r));
+    add(Severity::warning, "devices.gyro: rate_hz = " + num(rate) + " is not a rate " +
+                               (format_a ? std::string("the DSP-1760") : f.name) + " accepts (" +
+                               list + " Hz); only the mock or another gyro will stream it");
   }
   return out;
 }

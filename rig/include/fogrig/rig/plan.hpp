@@ -7,12 +7,14 @@
 #include <chrono>
 #include <cstdint>
 #include <map>
+#include <memory>
 #include <optional>
 #include <string>
 #include <utility>
 #include <vector>
 
 #include "fogrig/devices/diagnostics.hpp"
+#include "fogrig/devices/frame_format.hpp"
 #include "fogrig/drivers/units.hpp"
 #include "fogrig/filters/analysis/earth_rate.hpp"
 #include "fogrig/protocols/kvh_frame.hpp"
@@ -55,6 +57,16 @@ struct GyroLink {
   protocols::kvh::LinkConfig link;  ///< rotfmt, data rate [Hz], temperature units
   bool configure = true;            ///< send =rotfmt/=dr/=tempunits at connect, each echo-checked
   std::chrono::milliseconds stall_timeout{250};  ///< no frame for this long = a stall
+  /// `device`: the frame description (a shipped name, or a path relative to the plan or profile
+  /// that names it); "" = the shipped kvh-format-a with the keys above. A description fixes
+  /// the frame and the line: rotfmt, temp_units, baud and configure are then ignored with a
+  /// note (its settings at their defaults, its baud, configure when it has commands).
+  std::string device;
+  std::string device_file;  ///< as resolved: a shipped name or an absolute path ("" = none)
+  std::shared_ptr<const devices::FrameFormat> format;  ///< loaded; null = kvh-format-a
+  SourceRef device_where;
+  /// Which of rotfmt, temp_units, baud, configure the plan or profile wrote (for the note).
+  std::vector<std::string> link_keys;
 };
 
 struct Devices {
@@ -74,6 +86,10 @@ struct Mounting {
   int polarity = 1;    ///< +1: a positive table rate is a positive gyro rate; -1: reversed
   Direction orientation = Direction::up;
   double latitude_deg = 0.0;  ///< site latitude [deg], north positive
+  /// A multi-channel gyro: the channel recorded as the rate ("" = the first, or the only one).
+  std::string channel;
+  SourceRef channel_where;
+  std::size_t channel_index = 0;  ///< resolved against the gyro's description
 };
 
 /// Earth's rotation rate [deg/s]: the rig's one constant (filters/analysis/earth_rate.hpp).

@@ -6,6 +6,7 @@
 /// its file, line and column. Thread-safe (no shared state).
 #include <functional>
 #include <optional>
+#include <stdexcept>
 #include <string>
 #include <string_view>
 #include <vector>
@@ -79,6 +80,24 @@ struct EndpointOverrides {
 /// Applies the overrides to the plan's devices. Throws std::invalid_argument for a malformed
 /// HOST:PORT or for both table_tcp and table_rtu. Re-check the devices with check_devices().
 void apply_overrides(Plan& plan, const EndpointOverrides& overrides);
+
+/// A gyro description that does not fit: what() is "FILE:LINE:COLUMN: reason".
+struct GyroDeviceError : std::invalid_argument {
+  GyroDeviceError(SourceRef w, const std::string& full, std::string why)
+      : std::invalid_argument(full), where(std::move(w)), reason(std::move(why)) {}
+  SourceRef where;
+  std::string reason;
+};
+
+/// Makes `spec` (a shipped name or a path, relative paths against `base_dir`) the plan's gyro
+/// description, and resolves [mounting] channel against it. Returns notes (the keys the
+/// description makes moot); throws GyroDeviceError with FILE:LINE:COLUMN (the spec's
+/// `where`, or the channel's) for a description that does not load or lacks the channel.
+std::vector<std::string> apply_gyro_device(Plan& plan, const std::string& spec,
+                                           const std::string& base_dir, const SourceRef& where);
+/// Resolves [mounting] channel against the plan's gyro description (the only one when it has
+/// one channel); throws GyroDeviceError naming the file and line.
+void resolve_gyro_channel(Plan& plan);
 
 /// The device checks of the loader (gyro link budget, data rate) on a plan as it is now, e.g.
 /// after apply_overrides. Diagnostics carry no file position.

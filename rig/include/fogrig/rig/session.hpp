@@ -56,6 +56,7 @@ struct SessionOverrides {
   std::string mock_truth;             ///< --mock-truth FILE
   std::string table_tcp;              ///< --table HOST:PORT ("" = the plan's)
   std::string gyro_port;              ///< --gyro PATH ("" = the plan's)
+  std::string gyro_device;            ///< --gyro-device FILE ("" = the plan's; relative to the cwd)
   std::optional<std::string> monitor;  ///< --monitor ADDR (HOST:PORT); none: no monitor
   std::optional<store::RunId> resume;  ///< --resume RUN
   bool handle_signals = true;          ///< SIGINT / SIGTERM abort the run (tests: off)
