@@ -20,6 +20,8 @@
 #include <vector>
 
 #include "async_test_util.hpp"
+#include "fogrig/devices/description.hpp"
+#include "fogrig/protocols/described_frame.hpp"
 #include "fogrig/protocols/kvh_commands.hpp"
 #include "process.hpp"
 #include "pty_pair.hpp"
@@ -189,6 +191,44 @@ class FakeDevice {
   kvh::CommandParser parser_;
   std::vector<Bytes> pending_;
 };
+
+// Issue 19: a described frame (imu-3ch: three float32 channels, a 6-bit counter, CRC-16/MODBUS)
+// through the same driver; GyroOptions::rate_channel ([mounting] channel) picks the rate.
+TEST_F(Gyro, ADescribedThreeChannelFrameDeliversEveryChannelAndTheChosenRate) {
+  Pty pty;
+  const auto fmt = fogrig::devices::shipped_gyro("imu-3ch");
+  fogrig::protocols::desc::FrameEncoder enc(fmt);  // its defaults: 200 Hz, rad/s
+  Bytes wire;
+  for (unsigned i = 0; i < 70; ++i) {  // the counter wraps 63 -> 0 inside
+    fogrig::protocols::desc::FrameValues v;
+    v.rate_dps = {1.0, 2.0, 3.0};
+    v.sequence = i;
+    v.temperature_c = 31.5;
+    const auto f = enc.encode(v);
+    wire.insert(wire.end(), f.begin(), f.end());
+  }
+  drv::GyroOptions o;
+  o.format = fmt;
+  o.link.rate_hz = 200;
+  o.rate_channel = 2;  // z
+  auto g = by_name(pty.slave_name(), o);
+  ASSERT_FALSE(up(*g));
+  pty.write(wire);
+  ASSERT_TRUE(run_until(io, [&] { return samples.size() >= 70; }));
+  for (std::size_t i = 0; i < samples.size(); ++i) {
+    const auto& s = samples[i];
+    ASSERT_EQ(s.channels, 3u);
+    EXPECT_NEAR(s.rate_dps[0], 1.0, 1e-5);
+    EXPECT_NEAR(s.rate_dps[1], 2.0, 1e-5);
+    EXPECT_NEAR(s.rate().value, 3.0, 1e-5) << "the rate is channel z";
+    EXPECT_NEAR(*s.temperature_c, 31.5, 1e-9);
+    EXPECT_EQ(s.sequence, i % 64);
+    EXPECT_EQ(s.device_index, i);
+    EXPECT_TRUE(s.valid());
+  }
+  EXPECT_EQ(g->counters().parser.seq_gaps, 0u);
+  EXPECT_EQ(g->counters().parser.crc_errors, 0u);
+}
 
 TEST_F(Gyro, ConfigureSendsTheCommandsAndWaitsForEachEcho) {
   Pty pty;
