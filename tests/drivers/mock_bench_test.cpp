@@ -302,6 +302,41 @@ TEST(MockTools, TableStatusAndGyroStream) {
   ASSERT_EQ(r.exit_code, 0) << r.err;
 }
 
+// Issue 19: the mock's FOG speaking a described frame (--gyro-device), read by `fogrig gyro
+// stream --gyro-device` (the baud from the description, the rate checked from the frames), and
+// configured through the description's own commands (imu-3ch: "SET rate 500" -> "OK rate 500").
+TEST(MockTools, GyroStreamOfDescribedFrames) {
+  {
+    Mock mock({"fog"}, {"--gyro-device", "fog-le16", "--gyro-rate", "400"});
+    ASSERT_TRUE(mock.ready()) << mock.log();
+    const auto r = fogrig::test::run({bin("fogrig"), "gyro", "stream", "--port", mock.fog(),
+                                      "--gyro-device", "fog-le16", "--rate-hz", "400",
+                                      "--samples", "800", "--csv", "-"},
+                                     60s);
+    ASSERT_EQ(r.exit_code, 0) << r.err;
+    EXPECT_NE(r.err.find("frames=800 crc_errors=0 resync_bytes=0 seq_gaps=0 missed=0 invalid=0"),
+              std::string::npos)
+        << r.err;
+    EXPECT_NE(r.err.find("data rate 400 Hz checked"), std::string::npos) << r.err;
+    // status as sent: fog-le16's GYRO_OK bit (bit 0) set
+    EXPECT_NE(r.out.find(",1,"), std::string::npos) << r.out.substr(0, 300);
+  }
+  {
+    Mock mock({"fog"}, {"--gyro-device", "imu-3ch"});  // streams at its default 200 Hz
+    ASSERT_TRUE(mock.ready()) << mock.log();
+    const auto r = fogrig::test::run({bin("fogrig"), "gyro", "stream", "--port", mock.fog(),
+                                      "--gyro-device", "imu-3ch", "--rate-hz", "500",
+                                      "--configure", "--samples", "500"},
+                                     60s);
+    ASSERT_EQ(r.exit_code, 0) << r.err;
+    EXPECT_NE(r.err.find("CONFIGURED: rate,500 output,rad"), std::string::npos) << r.err;
+    EXPECT_NE(r.err.find("data rate 500 Hz checked"), std::string::npos) << r.err;
+    EXPECT_NE(r.err.find("crc_errors=0 resync_bytes=0 seq_gaps=0 missed=0 invalid=0"),
+              std::string::npos)
+        << r.err;
+  }
+}
+
 // ---- another client on the table, a gyro at an unexpected rate (issue 15 §1-2) --------------
 
 // The "other client" of the README's mbpoll session, on raw libmodbus: it writes and reads what
