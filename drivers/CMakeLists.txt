@@ -16,6 +16,7 @@ add_library(fogrig_drivers
   src/serial_error.cpp
   src/serial_open.cpp
   src/serial_gyroscope.cpp
+  src/gyro_decoder.cpp
   src/rate_meter.cpp
   src/modbus_error.cpp
   src/modbus_wire.cpp

@@ -20,6 +20,7 @@
 #include <vector>
 
 #include "alive_token.hpp"
+#include "gyro_reading.hpp"
 #include "fogrig/devices/description.hpp"
 #include "fogrig/protocols/described_commands.hpp"
 #include "fogrig/protocols/described_frame.hpp"
@@ -73,18 +74,14 @@ std::string trimmed(std::string s) {
 }
 
 std::shared_ptr<const devices::FrameFormat> format_of(const GyroOptions& o) {
-  return o.format ? o.format : devices::shipped_gyro(devices::kDefaultGyro);
+  return detail::format_or_default(o.format);
 }
 
-// What the parser assumes and configure sends: the data rate, and the settings the link
-// configuration names (Format A's rotfmt and tempunits) when the description has them.
-desc::FrameConfig frame_config(const devices::FrameFormat& f, const kvh::LinkConfig& link) {
-  desc::FrameConfig c = desc::FrameConfig::defaults(f);
-  c.rate_hz = link.rate_hz;
-  c.set(f, "rotfmt", kvh::to_string(link.rotfmt));
-  c.set(f, "tempunits", kvh::to_string(link.temp_units));
-  return c;
-}
+using detail::frame_config;
+
+}  // namespace
+
+namespace {
 
 class SerialGyroscope final : public Gyroscope {
  public:
@@ -352,20 +349,7 @@ class SerialGyroscope final : public Gyroscope {
   void deliver(const devices::FrameSample& s, double rate_hz) {
     // While the rate is measured (rate_check) nothing is delivered.
     if (measuring_ || state_ != State::active || !on_sample_) return;
-    GyroReading r;
-    r.arrival = s.arrival;
-    r.index = s.index;
-    r.sequence = s.sequence;
-    r.status = s.status;
-    r.is_valid = s.valid;
-    r.is_suspect = s.suspect;
-    r.missed_before = s.missed_before;
-    r.channels = s.channels;
-    r.rate_dps = s.rate_dps;
-    r.channel_valid = s.channel_valid;
-    r.rate_channel = opt_.rate_channel < s.channels ? opt_.rate_channel : 0;
-    r.temperature_c = s.temperature_c;
-    r.device_clock_s = s.device_time_s;
+    GyroReading r = detail::to_reading(s, opt_.rate_channel);
     r.device_index = s.device_index + gap_offset_;
     r.device_time = Seconds(static_cast<double>(r.device_index) / rate_hz);
     ++counters_.delivered;

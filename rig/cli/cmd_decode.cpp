@@ -2,9 +2,12 @@
 #include <cstdio>
 #include <cstring>
 #include <memory>
+#include <system_error>
 #include <vector>
 
 #include "cli_util.hpp"
+#include "fogrig/devices/description.hpp"
+#include "fogrig/drivers/gyro_decoder.hpp"
 #include "cli.hpp"
 #include "gyro_options.hpp"
 
@@ -15,6 +18,7 @@ struct DecodeOptions {
   std::string file;
   LinkOptions link;
   std::string csv;
+  std::string gyro_device;  ///< --gyro-device ("" = kvh-format-a)
 };
 
 
@@ -29,7 +33,22 @@ void run_decode(const DecodeOptions& o) {
       throw Failure(kExitUsage, "cannot create '" + o.csv + "': " + std::strerror(errno));
     out = out_file.get();
   }
-  protocols::kvh::FrameParser parser(o.link.config());
+  std::shared_ptr<const devices::FrameFormat> format;
+  if (!o.gyro_device.empty()) {
+    devices::LoadResult d;
+    try {
+      d = devices::load_description(o.gyro_device);
+    } catch (const std::system_error& e) {
+      throw Failure(kExitUsage, "--gyro-device " + o.gyro_device + ": " + e.what());
+    }
+    for (const auto& diag : d.diagnostics)
+      std::fprintf(stderr, "%s\n", devices::format_diagnostic(diag).c_str());
+    if (!d.ok() || !d.description->gyro)
+      throw Failure(kExitUsage, "--gyro-device " + o.gyro_device + ": " +
+                                    (d.ok() ? "not a gyro frame description" : "does not load"));
+    format = d.description->gyro;
+  }
+  drivers::GyroDecoder parser(format, o.link.config());
   CsvOut csv(out);
   csv.text(kDecodeCsvHeader);
   csv.end_row();
@@ -39,8 +58,11 @@ void run_decode(const DecodeOptions& o) {
   for (;;) {
     const std::size_t n = std::fread(buf.data(), 1, buf.size(), in.get());
     if (n > 0) {
-      parser.feed(std::span(buf.data(), n), t0,
-                  [&csv](const protocols::kvh::GyroSample& s) { write_decode_row(csv, s); });
+      parser.feed(std::span<const std::uint8_t>(buf.data(), n), t0,
+                  [&csv](const drivers::GyroReading& r) {
+                    write_decode_fields(csv, r);
+                    csv.end_row();
+                  });
     }
     if (n < buf.size()) {
       if (std::ferror(in.get()))
@@ -52,7 +74,7 @@ void run_decode(const DecodeOptions& o) {
     throw Failure(kExitFailure, "error writing '" +
                                     (o.csv.empty() ? std::string("stdout") : o.csv) +
                                     "': " + std::strerror(errno));
-  std::fprintf(stderr, "%s\n", protocols::kvh::format_summary(parser.counters()).c_str());
+  std::fprintf(stderr, "%s\n", devices::format_summary(parser.counters()).c_str());
 }
 
 }  // namespace
@@ -65,6 +87,9 @@ void add_decode_command(CLI::App& app, Context&) {
       ->required();
   add_link_options(*sub, o->link);
   sub->add_option("--csv", o->csv, "Write the CSV here instead of stdout");
+  sub->add_option("--gyro-device", o->gyro_device,
+                  "Frame description: a shipped name or a file (docs/devices.md; default "
+                  "kvh-format-a)");
   sub->footer(
       "CSV columns: seq,status,temperature_c,rate_dps (one row per good frame).\n"
       "Summary on stderr: frames=N crc_errors=N resync_bytes=N seq_gaps=N missed=N invalid=N\n"

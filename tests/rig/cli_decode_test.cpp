@@ -6,6 +6,8 @@
 #include <string>
 #include <vector>
 
+#include "fogrig/devices/description.hpp"
+#include "fogrig/protocols/described_frame.hpp"
 #include "process.hpp"
 
 using fogrig::test::bin;
@@ -104,4 +106,38 @@ TEST(CliDecode, EmptyAndGarbageFilesAreReadWithCounters) {
   const auto r = run({bin("fogrig"), "decode", cap});
   EXPECT_EQ(r.exit_code, 0);
   EXPECT_NE(r.err.find("frames=0 crc_errors=0 resync_bytes=1000"), std::string::npos) << r.err;
+}
+
+// Issue 19: `fogrig decode --gyro-device` decodes a described frame (fog-le16: little-endian,
+// a 16-bit sequence, delta-angle counts, CRC-16/CCITT-FALSE) with the drivers' decoder; the
+// capture is written here by the description's encoder, one frame damaged.
+TEST(CliDecode, ADescribedFrameDecodesWithGyroDevice) {
+  namespace desc = fogrig::protocols::desc;
+  const auto fmt = fogrig::devices::shipped_gyro("fog-le16");
+  desc::FrameConfig cfg = desc::FrameConfig::defaults(*fmt);
+  cfg.rate_hz = 400;
+  const desc::FrameEncoder enc(fmt, cfg);
+  std::vector<std::uint8_t> cap;
+  for (unsigned i = 0; i < 20; ++i) {
+    desc::FrameValues v;
+    v.rate_dps[0] = 5.0;
+    v.temperature_c = 27.0;
+    v.sequence = 65530 + i;  // wraps 65535 -> 0 inside
+    auto f = enc.encode(v);
+    if (i == 7) f[5] ^= 0x10;  // a payload bit: the checksum fails
+    cap.insert(cap.end(), f.begin(), f.end());
+  }
+  TempDir dir;
+  fogrig::test::write_file(dir.file("cap.bin"), std::string(cap.begin(), cap.end()));
+  const auto r =
+      run({bin("fogrig"), "decode", dir.file("cap.bin"), "--gyro-device", "fog-le16", "--rate-hz",
+           "400"});
+  ASSERT_EQ(r.exit_code, 0) << r.err;
+  EXPECT_NE(r.err.find("frames=19 crc_errors=1 resync_bytes=18 seq_gaps=1 missed=1 invalid=0"),
+            std::string::npos)
+      << r.err;
+  const auto rows = lines(r.out);
+  ASSERT_EQ(rows.size(), 20u);
+  EXPECT_EQ(rows[1].rfind("65530,1,27.00,4.99", 0), 0u) << rows[1];  // GYRO_OK: status bit 0
+  EXPECT_EQ(rows[7].rfind("0,1,27.00,", 0), 0u) << rows[7];          // 65535 -> 0
 }
