@@ -79,21 +79,6 @@ void CsvOut::fixed(double v, int decimals) {
   text({tmp, static_cast<std::size_t>(r.ptr - tmp)});
 }
 
-void write_decode_row(CsvOut& out, const protocols::kvh::GyroSample& s) {
-  write_decode_fields(out, s);
-  out.end_row();
-}
-
-void write_decode_fields(CsvOut& out, const protocols::kvh::GyroSample& s) {
-  out.u64(s.sequence);
-  out.comma();
-  out.u64(s.status);
-  out.comma();
-  out.fixed(s.temperature_c, 2);
-  out.comma();
-  out.f64(s.rate_dps, 10);
-}
-
 void write_decode_fields(CsvOut& out, const drivers::GyroReading& r) {
   out.u64(r.sequence);
   out.comma();

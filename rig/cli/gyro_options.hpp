@@ -7,7 +7,6 @@
 #include <string>
 
 #include "fogrig/drivers/gyroscope.hpp"
-#include "fogrig/protocols/kvh_parser.hpp"
 
 namespace fogrig::cli {
 
@@ -53,11 +52,9 @@ class CsvOut {
   bool failed_ = false;
 };
 
-/// One decode row: seq,status,temperature_c,rate_dps.
-void write_decode_row(CsvOut& out, const protocols::kvh::GyroSample& s);
-/// The same four fields without the end of row (a caller appends its own columns).
-void write_decode_fields(CsvOut& out, const protocols::kvh::GyroSample& s);
-/// ... of a delivered reading (its recorded channel; an empty temperature when it has none).
+/// The four decode fields (seq,status,temperature_c,rate_dps) of a reading, without the end of
+/// row (a caller appends its own columns): its recorded channel, the status as sent, an empty
+/// temperature when the frame has none.
 void write_decode_fields(CsvOut& out, const drivers::GyroReading& r);
 
 }  // namespace fogrig::cli
