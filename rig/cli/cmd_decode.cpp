@@ -33,22 +33,7 @@ void run_decode(const DecodeOptions& o) {
       throw Failure(kExitUsage, "cannot create '" + o.csv + "': " + std::strerror(errno));
     out = out_file.get();
   }
-  std::shared_ptr<const devices::FrameFormat> format;
-  if (!o.gyro_device.empty()) {
-    devices::LoadResult d;
-    try {
-      d = devices::load_description(o.gyro_device);
-    } catch (const std::system_error& e) {
-      throw Failure(kExitUsage, "--gyro-device " + o.gyro_device + ": " + e.what());
-    }
-    for (const auto& diag : d.diagnostics)
-      std::fprintf(stderr, "%s\n", devices::format_diagnostic(diag).c_str());
-    if (!d.ok() || !d.description->gyro)
-      throw Failure(kExitUsage, "--gyro-device " + o.gyro_device + ": " +
-                                    (d.ok() ? "not a gyro frame description" : "does not load"));
-    format = d.description->gyro;
-  }
-  drivers::GyroDecoder parser(format, o.link.config());
+  drivers::GyroDecoder parser(load_gyro_device(o.gyro_device), o.link.config());
   CsvOut csv(out);
   csv.text(kDecodeCsvHeader);
   csv.end_row();

@@ -89,21 +89,8 @@ void run_stream(Context& ctx, const StreamArgs& a) {
   o.link = a.link.config();
   o.configure = a.configure;
   unsigned baud = a.baud;
-  if (!a.gyro_device.empty()) {
-    devices::LoadResult d;
-    try {
-      d = devices::load_description(a.gyro_device);
-    } catch (const std::system_error& e) {
-      throw Failure(kExitUsage, "--gyro-device " + a.gyro_device + ": " + e.what());
-    }
-    for (const auto& diag : d.diagnostics)
-      std::fprintf(stderr, "%s\n", devices::format_diagnostic(diag).c_str());
-    if (!d.ok() || !d.description->gyro)
-      throw Failure(kExitUsage, "--gyro-device " + a.gyro_device + ": " +
-                                    (d.ok() ? "not a gyro frame description" : "does not load"));
-    o.format = d.description->gyro;
-    if (!a.baud_given) baud = o.format->link.baud;  // the description's line
-  }
+  o.format = load_gyro_device(a.gyro_device);
+  if (o.format && !a.baud_given) baud = o.format->link.baud;  // the description's line
   if (a.stall_ms > 0)
     o.stall_timeout = std::chrono::milliseconds(static_cast<long long>(a.stall_ms));
   if (a.rate_auto && a.configure)

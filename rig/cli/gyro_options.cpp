@@ -1,8 +1,10 @@
 #include "gyro_options.hpp"
 
 #include <charconv>
+#include <system_error>
 
 #include "cli.hpp"
+#include "fogrig/devices/description.hpp"
 
 namespace fogrig::cli {
 
@@ -77,6 +79,22 @@ void CsvOut::fixed(double v, int decimals) {
   char tmp[48];
   const auto r = std::to_chars(tmp, tmp + sizeof tmp, v, std::chars_format::fixed, decimals);
   text({tmp, static_cast<std::size_t>(r.ptr - tmp)});
+}
+
+std::shared_ptr<const devices::FrameFormat> load_gyro_device(const std::string& spec) {
+  if (spec.empty()) return nullptr;
+  devices::LoadResult d;
+  try {
+    d = devices::load_description(spec);
+  } catch (const std::system_error& e) {
+    throw Failure(kExitUsage, "--gyro-device " + spec + ": " + e.what());
+  }
+  for (const auto& diag : d.diagnostics)
+    std::fprintf(stderr, "%s\n", devices::format_diagnostic(diag).c_str());
+  if (!d.ok() || !d.description->gyro)
+    throw Failure(kExitUsage, "--gyro-device " + spec + ": " +
+                                  (d.ok() ? "not a gyro frame description" : "does not load"));
+  return d.description->gyro;
 }
 
 void write_decode_fields(CsvOut& out, const drivers::GyroReading& r) {

@@ -3,6 +3,7 @@
 #include <CLI/CLI.hpp>
 
 #include <cstdio>
+#include <memory>
 #include <optional>
 #include <string>
 
@@ -51,6 +52,11 @@ class CsvOut {
   std::size_t len_ = 0;
   bool failed_ = false;
 };
+
+/// --gyro-device: the description (a shipped name or a file, relative to the working
+/// directory); null for "" (the shipped kvh-format-a). Its warnings go to stderr; one that does
+/// not load, or is not a gyro frame, is a usage error (exit 2) after its FILE:LINE:COLUMN errors.
+[[nodiscard]] std::shared_ptr<const devices::FrameFormat> load_gyro_device(const std::string& spec);
 
 /// The four decode fields (seq,status,temperature_c,rate_dps) of a reading, without the end of
 /// row (a caller appends its own columns): its recorded channel, the status as sent, an empty

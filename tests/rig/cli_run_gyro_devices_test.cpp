@@ -71,24 +71,29 @@ TEST(CliRunGyroDevices, DemoRunsWithTheThreeChannelImuFrameConfiguredByItsComman
   expect_complete_without_loss(d, "imu-3ch");
 }
 
-TEST(CliRunGyroDevices, AChannelTheDescriptionLacksIsRefusedNamingTheFileAndLine) {
-  TempDir dir;
-  fogrig::test::write_file(dir.file("plan.toml"), R"(name = "p"
+// A one-step plan on the lab profile with this gyro description and rate; `mounting`: more keys.
+std::string small_plan(const std::string& device, const std::string& rate,
+                       const std::string& mounting = "") {
+  return R"(name = "p"
 [devices]
 profile = ")" + std::string(FOGRIG_SOURCE_DIR) + R"(/experiments/benches/lab.toml"
 [devices.gyro]
-rate_hz = 100
-device = "imu-3ch"
+rate_hz = )" + rate + R"(
+device = ")" + device + R"("
 [mounting]
 input_axis = 1
 latitude_deg = 45.0
-channel = "w"
-[defaults]
+)" + mounting + R"([defaults]
 accel_dps2 = 100.0
 [[steps]]
 kind = "rest"
 dwell_s = 1
-)");
+)";
+}
+
+TEST(CliRunGyroDevices, AChannelTheDescriptionLacksIsRefusedNamingTheFileAndLine) {
+  TempDir dir;
+  fogrig::test::write_file(dir.file("plan.toml"), small_plan("imu-3ch", "100", "channel = \"w\"\n"));
   const auto r = run({bin("fogrig"), "plan", "check", dir.file("plan.toml")}, 30s);
   EXPECT_NE(r.exit_code, 0);
   const auto all = r.out + r.err;
@@ -101,21 +106,7 @@ dwell_s = 1
 TEST(CliRunGyroDevices, PlanCheckValidatesTheRateAgainstTheDescription) {
   TempDir dir;
   const auto plan = [&](const std::string& rate) {
-    fogrig::test::write_file(dir.file("plan.toml"), R"(name = "p"
-[devices]
-profile = ")" + std::string(FOGRIG_SOURCE_DIR) + R"(/experiments/benches/lab.toml"
-[devices.gyro]
-rate_hz = )" + rate + R"(
-device = "fog-le16"
-[mounting]
-input_axis = 1
-latitude_deg = 45.0
-[defaults]
-accel_dps2 = 100.0
-[[steps]]
-kind = "rest"
-dwell_s = 1
-)");
+    fogrig::test::write_file(dir.file("plan.toml"), small_plan("fog-le16", rate));
     const auto r = run({bin("fogrig"), "plan", "check", dir.file("plan.toml")}, 30s);
     return std::make_pair(r.exit_code, r.out + r.err);
   };
