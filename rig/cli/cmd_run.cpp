@@ -34,6 +34,7 @@ struct RunArgs {
   std::string table_tcp;    ///< --table HOST:PORT
   std::string gyro_port;    ///< --gyro PATH
   std::string table_device;  ///< --table-device SPEC
+  std::string gyro_device;  ///< --gyro-device FILE
   std::string mock_config;  ///< --mock-config FILE
   std::string mock_truth;   ///< --mock-truth FILE
   bool quiet = false;
@@ -74,6 +75,7 @@ void run_plan(RunArgs a, Context& ctx) {
   so.table_tcp = a.table_tcp;
   so.gyro_port = a.gyro_port;
   so.table_device = a.table_device;
+  so.gyro_device = a.gyro_device;
   so.monitor = a.monitor;
   so.resume = a.resume;
   so.migration_progress = migration_progress(a.db);
@@ -170,6 +172,9 @@ void add_run_command(CLI::App& app, Context& ctx) {
   sub->add_option("--table-device", a->table_device,
                   "Table map description (a shipped name or a file; docs/devices.md) instead of "
                   "the plan's [table] device");
+  sub->add_option("--gyro-device", a->gyro_device,
+                  "Gyro frame description (a shipped name or a file; docs/devices.md) instead of "
+                  "the plan's; --mock serves it too");
   sub->add_option("--mock-config", a->mock_config, "With --mock: fogrig-mock --config FILE");
   sub->add_option("--mock-truth", a->mock_truth, "With --mock: fogrig-mock --truth FILE");
   sub->add_flag("-q,--quiet", a->quiet, "No in-place progress line (plain log lines)");

@@ -1,8 +1,10 @@
 #include "gyro_options.hpp"
 
 #include <charconv>
+#include <system_error>
 
 #include "cli.hpp"
+#include "fogrig/devices/description.hpp"
 
 namespace fogrig::cli {
 
@@ -79,19 +81,30 @@ void CsvOut::fixed(double v, int decimals) {
   text({tmp, static_cast<std::size_t>(r.ptr - tmp)});
 }
 
-void write_decode_row(CsvOut& out, const protocols::kvh::GyroSample& s) {
-  write_decode_fields(out, s);
-  out.end_row();
+std::shared_ptr<const devices::FrameFormat> load_gyro_device(const std::string& spec) {
+  if (spec.empty()) return nullptr;
+  devices::LoadResult d;
+  try {
+    d = devices::load_description(spec);
+  } catch (const std::system_error& e) {
+    throw Failure(kExitUsage, "--gyro-device " + spec + ": " + e.what());
+  }
+  for (const auto& diag : d.diagnostics)
+    std::fprintf(stderr, "%s\n", devices::format_diagnostic(diag).c_str());
+  if (!d.ok() || !d.description->gyro)
+    throw Failure(kExitUsage, "--gyro-device " + spec + ": " +
+                                  (d.ok() ? "not a gyro frame description" : "does not load"));
+  return d.description->gyro;
 }
 
-void write_decode_fields(CsvOut& out, const protocols::kvh::GyroSample& s) {
-  out.u64(s.sequence);
+void write_decode_fields(CsvOut& out, const drivers::GyroReading& r) {
+  out.u64(r.sequence);
   out.comma();
-  out.u64(s.status);
+  out.u64(r.status);
   out.comma();
-  out.fixed(s.temperature_c, 2);
+  if (r.temperature_c) out.fixed(*r.temperature_c, 2);
   out.comma();
-  out.f64(s.rate_dps, 10);
+  out.f64(r.rate().value, 10);
 }
 
 }  // namespace fogrig::cli

@@ -3,10 +3,11 @@
 #include <CLI/CLI.hpp>
 
 #include <cstdio>
+#include <memory>
 #include <optional>
 #include <string>
 
-#include "fogrig/protocols/kvh_parser.hpp"
+#include "fogrig/drivers/gyroscope.hpp"
 
 namespace fogrig::cli {
 
@@ -52,9 +53,14 @@ class CsvOut {
   bool failed_ = false;
 };
 
-/// One decode row: seq,status,temperature_c,rate_dps.
-void write_decode_row(CsvOut& out, const protocols::kvh::GyroSample& s);
-/// The same four fields without the end of row (a caller appends its own columns).
-void write_decode_fields(CsvOut& out, const protocols::kvh::GyroSample& s);
+/// --gyro-device: the description (a shipped name or a file, relative to the working
+/// directory); null for "" (the shipped kvh-format-a). Its warnings go to stderr; one that does
+/// not load, or is not a gyro frame, is a usage error (exit 2) after its FILE:LINE:COLUMN errors.
+[[nodiscard]] std::shared_ptr<const devices::FrameFormat> load_gyro_device(const std::string& spec);
+
+/// The four decode fields (seq,status,temperature_c,rate_dps) of a reading, without the end of
+/// row (a caller appends its own columns): its recorded channel, the status as sent, an empty
+/// temperature when the frame has none.
+void write_decode_fields(CsvOut& out, const drivers::GyroReading& r);
 
 }  // namespace fogrig::cli

@@ -20,6 +20,8 @@
 #include <vector>
 
 #include "async_test_util.hpp"
+#include "fogrig/devices/description.hpp"
+#include "fogrig/protocols/described_frame.hpp"
 #include "fogrig/protocols/kvh_commands.hpp"
 #include "process.hpp"
 #include "pty_pair.hpp"
@@ -93,9 +95,9 @@ TEST_F(Gyro, StreamsFramesFromAPtyOpenedByName) {
   ASSERT_EQ(samples.size(), 50u);
   for (std::size_t i = 0; i < samples.size(); ++i) {
     const auto& s = samples[i];
-    EXPECT_EQ(s.frame.sequence, (120 + i) % 128);
+    EXPECT_EQ(s.sequence, (120 + i) % 128);
     EXPECT_NEAR(s.rate().value, 10.0, 1e-4);
-    EXPECT_NEAR(s.frame.temperature_c, 30.0, 1e-9);
+    EXPECT_NEAR(*s.temperature_c, 30.0, 1e-9);
     EXPECT_TRUE(s.valid());
     EXPECT_FALSE(s.suspect());
     EXPECT_EQ(s.device_index, i);
@@ -128,7 +130,7 @@ TEST_F(Gyro, CountsCorruptionGapsAndResyncOverASocketpair) {
   ASSERT_EQ(::write(sv[1], b.data(), b.size()), static_cast<ssize_t>(b.size()));
   ASSERT_TRUE(run_until(io, [&] { return samples.size() >= 14; }));
   const auto c = g->counters().parser;
-  EXPECT_EQ(kvh::format_summary(c),
+  EXPECT_EQ(fogrig::devices::format_summary(c),
             "frames=14 crc_errors=1 resync_bytes=39 seq_gaps=2 missed=4 invalid=0");
   // The device time counts the missed frames: sample after the gap is device frame 13.
   EXPECT_EQ(samples.back().device_index, 17u);
@@ -148,7 +150,7 @@ TEST_F(Gyro, InactiveCountsButDoesNotDeliver) {
   ASSERT_FALSE(wait(io, [&](auto d) { g->async_activate(d); }));
   pty.write(frames(20, 5));
   ASSERT_TRUE(run_until(io, [&] { return samples.size() >= 5; }));
-  EXPECT_EQ(samples.front().frame.sequence, 20);
+  EXPECT_EQ(samples.front().sequence, 20);
   EXPECT_EQ(samples.front().device_index, 20u);
 }
 
@@ -190,6 +192,44 @@ class FakeDevice {
   std::vector<Bytes> pending_;
 };
 
+// Issue 19: a described frame (imu-3ch: three float32 channels, a 6-bit counter, CRC-16/MODBUS)
+// through the same driver; GyroOptions::rate_channel ([mounting] channel) picks the rate.
+TEST_F(Gyro, ADescribedThreeChannelFrameDeliversEveryChannelAndTheChosenRate) {
+  Pty pty;
+  const auto fmt = fogrig::devices::shipped_gyro("imu-3ch");
+  fogrig::protocols::desc::FrameEncoder enc(fmt);  // its defaults: 200 Hz, rad/s
+  Bytes wire;
+  for (unsigned i = 0; i < 70; ++i) {  // the counter wraps 63 -> 0 inside
+    fogrig::protocols::desc::FrameValues v;
+    v.rate_dps = {1.0, 2.0, 3.0};
+    v.sequence = i;
+    v.temperature_c = 31.5;
+    const auto f = enc.encode(v);
+    wire.insert(wire.end(), f.begin(), f.end());
+  }
+  drv::GyroOptions o;
+  o.format = fmt;
+  o.link.rate_hz = 200;
+  o.rate_channel = 2;  // z
+  auto g = by_name(pty.slave_name(), o);
+  ASSERT_FALSE(up(*g));
+  pty.write(wire);
+  ASSERT_TRUE(run_until(io, [&] { return samples.size() >= 70; }));
+  for (std::size_t i = 0; i < samples.size(); ++i) {
+    const auto& s = samples[i];
+    ASSERT_EQ(s.channels, 3u);
+    EXPECT_NEAR(s.rate_dps[0], 1.0, 1e-5);
+    EXPECT_NEAR(s.rate_dps[1], 2.0, 1e-5);
+    EXPECT_NEAR(s.rate().value, 3.0, 1e-5) << "the rate is channel z";
+    EXPECT_NEAR(*s.temperature_c, 31.5, 1e-9);
+    EXPECT_EQ(s.sequence, i % 64);
+    EXPECT_EQ(s.device_index, i);
+    EXPECT_TRUE(s.valid());
+  }
+  EXPECT_EQ(g->counters().parser.seq_gaps, 0u);
+  EXPECT_EQ(g->counters().parser.crc_errors, 0u);
+}
+
 TEST_F(Gyro, ConfigureSendsTheCommandsAndWaitsForEachEcho) {
   Pty pty;
   FakeDevice dev(io, pty.master());
@@ -215,7 +255,7 @@ TEST_F(Gyro, ConfigureSendsTheCommandsAndWaitsForEachEcho) {
   pty.write(frames(5, 3, 42.0, cfg));
   ASSERT_TRUE(run_until(io, [&] { return samples.size() >= 3; }));
   EXPECT_NEAR(samples.back().rate().value, 42.0, 1e-4);
-  EXPECT_NEAR(samples.back().frame.temperature_c, 30.0, 1e-9);
+  EXPECT_NEAR(*samples.back().temperature_c, 30.0, 1e-9);
   EXPECT_FALSE(samples.back().suspect());
 }
 
@@ -389,7 +429,7 @@ TEST_F(PacedGyro, AStallLosingMoreThan128FramesIsCountedByDeviceTime) {
   }
   EXPECT_EQ(jumps, 1u);
   // Every frame's device index is its place in what the device made: the sequence agrees.
-  for (const auto& r : samples) ASSERT_EQ(r.device_index % 128, r.frame.sequence);
+  for (const auto& r : samples) ASSERT_EQ(r.device_index % 128, r.sequence);
   EXPECT_EQ(g->counters().gap_frames, lost - lost % 128);
 }
 
@@ -435,7 +475,7 @@ TEST_F(Gyro, UnplugAndReplugReportsTheGapAndKeepsTheSamples) {
   ASSERT_TRUE(run_until(io, [&] { return samples.size() >= 40; }));
   ASSERT_EQ(samples.size(), 40u);
   for (unsigned i = 0; i < 20; ++i)
-    EXPECT_EQ(samples[i].frame.sequence, i) << "delivered samples are kept";
+    EXPECT_EQ(samples[i].sequence, i) << "delivered samples are kept";
   const auto* gap = find(Kind::gap);
   ASSERT_NE(gap, nullptr);
   EXPECT_EQ(gap->start, samples[19].host_arrival());

@@ -1,6 +1,6 @@
 fogrig_add_tests(fogrig_cli_integration_tests LABEL integration
   SOURCES cli_decode_test.cpp cli_basic_test.cpp cli_filter_test.cpp cli_analysis_test.cpp
-  LIBS fogrig::protocols nlohmann_json::nlohmann_json
+  LIBS fogrig::protocols fogrig::devices nlohmann_json::nlohmann_json
   DEPENDS fogrig fogrig-make-capture)
 
 # plan/ and store/: plans, timeline, run store, recorder (unit); the plan and store commands,
@@ -30,4 +30,10 @@ fogrig_add_tests(fogrig_rig_run_tests LABEL integration TIMEOUT 120
 fogrig_add_tests(fogrig_rig_calibration_e2e_tests LABEL integration TIMEOUT 300
   SOURCES cli_calibration_e2e_test.cpp
   LIBS fogrig::rig SQLiteCpp nlohmann_json::nlohmann_json
+  DEPENDS fogrig fogrig-mock)
+
+# Issue 19: the demo against fogrig-mock with each shipped gyro description (--gyro-device).
+fogrig_add_tests(fogrig_rig_gyro_device_tests LABEL integration TIMEOUT 120
+  SOURCES cli_run_gyro_devices_test.cpp
+  LIBS SQLiteCpp
   DEPENDS fogrig fogrig-mock)
