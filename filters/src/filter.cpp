@@ -55,7 +55,7 @@ constexpr std::string_view kDescriptions[] = {
     "it lags about a second after a rate step.",
     "RWE-AKFG: the gain from a random-weighting estimate of the innovation covariance (eqs. "
     "27-32). It adapts R to the data, which at low noise raises the gain; after a step it lags "
-    "for seconds to minutes (ALGORITHMS.md §5).",
+    "for seconds to minutes (docs/algorithms.md §5).",
     "AMA-DMKF: the CKF with Q switched up at the samples the AMA discontinuity detector flags, so "
     "that it follows steps sooner (§7).",
     "AMA-RWE-DMAKF: the RWE gain in stable regions, the CKF gain with a raised Q at flagged "
@@ -405,7 +405,7 @@ std::unique_ptr<Filter> make_filter(std::string_view name, const FilterParams& p
                                    "' (valid: " + filter_names_list() + ")");
   validate(p);
   if (*kind == FilterKind::cskf && p.model != ModelKind::dynamic_arima)
-    throw ParamError("model", "cskf runs on the dynamic model only (ALGORITHMS.md §13)");
+    throw ParamError("model", "cskf runs on the dynamic model only (docs/algorithms.md §13)");
   if (p.model == ModelKind::static_ar2) return std::make_unique<FilterImpl<2>>(*kind, p);
   return std::make_unique<FilterImpl<3>>(*kind, p);
 }

@@ -1,8 +1,8 @@
 #pragma once
-// The Kalman filter steps of the five filters on one AR model (ALGORITHMS.md §2, §5-8), internal
-// to fogrig::filters. Nx = 2 (static AR(2)) or 3 (dynamic ARIMA(2,1,0)). H = [1, 0, ...] and
-// Gamma = [1, 0, ...]^T throughout, so H P H^T = P(0,0), P H^T = P.col(0) and Gamma Q Gamma^T adds
-// Q to P(0,0); the innovation covariance is a scalar and every inverse a division.
+// The Kalman filter steps of the five filters on one AR model (docs/algorithms.md §2, §5-8),
+// internal to fogrig::filters. Nx = 2 (static AR(2)) or 3 (dynamic ARIMA(2,1,0)). H = [1, 0, ...]
+// and Gamma = [1, 0, ...]^T throughout, so H P H^T = P(0,0), P H^T = P.col(0) and Gamma Q Gamma^T
+// adds Q to P(0,0); the innovation covariance is a scalar and every inverse a division.
 #include <type_traits>
 #include <Eigen/Core>
 
@@ -361,7 +361,7 @@ class KalmanCore {
     return pt;
   }
 
-  // cskf (ALGORITHMS.md §13, docs/replication.md "cskf"): one sample, `hinted` = inside a hint
+  // cskf (docs/algorithms.md §13, docs/replication.md "cskf"): one sample, `hinted` = inside a hint
   // window. Returns whether the sample got the transition update for a reason other than the
   // start-up (hint, alarm or its hold). Choices where §13 is silent:
   //  * The d and x windows hold the past N samples' [V, 0, 0] and filtered states (i = 1..N, the

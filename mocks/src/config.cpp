@@ -325,7 +325,7 @@ void apply_fog_preset(FogConfig& fog, std::string_view name) {
   FogErrorParams m;  // every term off
   if (name == "ideal") {
   } else if (name == "paper-100hz" || name == "paper-200hz") {
-    // ALGORITHMS.md §11.5: white rate noise of sigma = 0.038 deg/s per sample at the data
+    // docs/algorithms.md §11.5: white rate noise of sigma = 0.038 deg/s per sample at the data
     // rate, plus a Gauss-Markov drift at 1.5 % of sigma.
     fog.data_rate_hz = name == "paper-100hz" ? 100.0 : 200.0;
     constexpr double sigma_dps = 0.038;

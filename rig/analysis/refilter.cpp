@@ -25,7 +25,7 @@ bool usable_label(const std::string& s) {
   });
 }
 
-/// The command hints of a stored run on the raw sample index (ALGORITHMS.md §13): the runner's
+/// The command hints of a stored run on the raw sample index (docs/algorithms.md §13): the runner's
 /// "hint" events (what the live filters were given), or, for a run recorded before them, one per
 /// constant-rate segment whose input-axis rate differs from the previous one, at its settle
 /// start (the command), with the step's acceleration.

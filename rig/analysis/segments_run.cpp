@@ -1,4 +1,4 @@
-// segments_json(): ALGORITHMS.md §10 metrics per segment and per series (raw and filters) of a
+// segments_json(): docs/algorithms.md §10 metrics per segment and per series (raw and filters) of a
 // stored run, against a truth built from the stored segments and the run's mounting.
 #include <algorithm>
 #include <cmath>

@@ -1,6 +1,6 @@
 // `fogrig replicate`: the seed paper's Tables 1-3 on synthetic data of the paper's character
-// (ALGORITHMS.md §11.5), every filter of the paper run through the registry, printed beside the
-// published values. Thin: generate (filters/analysis/synthetic), filter (registry), measure
+// (docs/algorithms.md §11.5), every filter of the paper run through the registry, printed beside
+// the published values. Thin: generate (filters/analysis/synthetic), filter (registry), measure
 // (analysis: Allan, noise terms, segment metrics), print. docs/replication.md reads the output.
 #include <cmath>
 #include <cstdio>
@@ -27,8 +27,8 @@ namespace paper = filters::analysis::paper;
 using Json = nlohmann::ordered_json;
 
 // The paper's four filters (its tables' columns), registry names in kFilters order, then the
-// rig's command-scheduled KF (ALGORITHMS.md §13; no paper value), which gets the profile's command
-// times as hints.
+// rig's command-scheduled KF (docs/algorithms.md §13; no paper value), which gets the profile's
+// command times as hints.
 constexpr std::string_view kNames[] = {"ckf", "rwe-akfg", "dmakf", "dfakf", "cskf"};
 constexpr std::size_t kPaperFilters = 4;
 constexpr std::size_t kAllFilters = std::size(kNames);
@@ -242,8 +242,8 @@ void run_replicate(const ReplicateOptions& o) {
   if (out.contains("table3")) print_dynamic("Table 3", out["table3"]);
   std::printf(
       "Paper columns: %s, %s, %s, %s (registry ckf, rwe-akfg, dmakf, dfakf). The paper's data\n"
-      "are not available: the input here is synthetic (ALGORITHMS.md §11.5); compare orders, not "
-      "values.\ncskf is not the paper's: the command-scheduled KF, given the profile's command "
+      "are not available: the input here is synthetic (docs/algorithms.md §11.5); compare orders, "
+      "not values.\ncskf is not the paper's: the command-scheduled KF, given the profile's command "
       "times (+- --hint-error) as hints (docs/replication.md).\n",
       std::string(paper::kFilters[0]).c_str(), std::string(paper::kFilters[1]).c_str(),
       std::string(paper::kFilters[2]).c_str(), std::string(paper::kFilters[3]).c_str());
@@ -289,7 +289,7 @@ void add_replicate_command(CLI::App& app, Context&) {
       "filter\n"
       "(static AR(2) model). Tables 2-3: per segment RMSE_steady (T_guard 2 s, T_pre 0.5 s), "
       "RMSE_full\n"
-      "and T_conv (ALGORITHMS.md §10) with the dynamic model, offline detector. See "
+      "and T_conv (docs/algorithms.md §10) with the dynamic model, offline detector. See "
       "docs/replication.md.");
   sub->callback([o] { run_replicate(*o); });
 }

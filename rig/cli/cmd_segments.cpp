@@ -1,5 +1,5 @@
 // `fogrig segments RUN`: per segment and per filter (and raw) RMSE_full, RMSE_steady and T_conv
-// of a stored run (ALGORITHMS.md §10). Thin: parse, call rig::analysis, print.
+// of a stored run (docs/algorithms.md §10). Thin: parse, call rig::analysis, print.
 #include <cstdio>
 #include <memory>
 #include <string>

@@ -1,5 +1,5 @@
 #pragma once
-/// Command hints (ALGORITHMS.md §13, docs/plans.md "Command hints").
+/// Command hints (docs/algorithms.md §13, docs/plans.md "Command hints").
 ///
 /// A rate or rest step that changes the input-axis rate is a hint for the filters that take
 /// them (cskf): given when the command is sent (position `from`), and again when the table has

@@ -29,8 +29,8 @@ class FilterPipeline {
   /// mode live. Throws filters::ParamError for parameters the registry refuses.
   FilterPipeline(const std::vector<plan::FilterSpec>& specs, double fs_hz);
 
-  /// A commanded change of the input-axis rate (ALGORITHMS.md §13), for the filters that accept
-  /// hints (cskf; the others never see it). Positions are on the raw sample index scale,
+  /// A commanded change of the input-axis rate (docs/algorithms.md §13), for the filters that
+  /// accept hints (cskf; the others never see it). Positions are on the raw sample index scale,
   /// extrapolated by device time from the newest recorded sample (fractional): the command was
   /// given somewhere in [sample, sample + spread_samples].
   struct Hint {

@@ -1,4 +1,4 @@
-// AMA detector (ALGORITHMS.md §3, §8.4 a): §11.4 items 2-3 on synthetic data, the false-alarm
+// AMA detector (docs/algorithms.md §3, §8.4 a): §11.4 items 2-3 on synthetic data, the false-alarm
 // floor, and the fixed-lag stream against the offline frames.
 #include "fogrig/filters/ama.hpp"
 
@@ -78,8 +78,8 @@ TEST(Ama, StaticNoiseGivesNoDetections) {
   }
 }
 
-// Without the floor, lambda = 3 mean(s^2) flags noise (ALGORITHMS.md §3: ~7.7 % of samples). This
-// is why the floor exists; a detector that never false-alarms here would not be the paper's.
+// Without the floor, lambda = 3 mean(s^2) flags noise (docs/algorithms.md §3: ~7.7 % of samples).
+// This is why the floor exists; a detector that never false-alarms here would not be the paper's.
 TEST(Ama, WithoutTheFloorStaticNoiseFalseAlarms) {
   const auto r = make_record(static_profile(1, 0.3));
   fl::AmaParams p;

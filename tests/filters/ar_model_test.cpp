@@ -1,5 +1,5 @@
-// AR(2) fitting (ALGORITHMS.md §1.2-1.3): exact Yule-Walker algebra on a hand-checked series, the
-// -2/3, -1/3 sanity value of the dynamic model (§11.4 item 1) and the companion-form Phi.
+// AR(2) fitting (docs/algorithms.md §1.2-1.3): exact Yule-Walker algebra on a hand-checked series,
+// the -2/3, -1/3 sanity value of the dynamic model (§11.4 item 1) and the companion-form Phi.
 #include "fogrig/filters/ar_model.hpp"
 
 #include <gtest/gtest.h>

@@ -16,7 +16,7 @@ namespace {
 
 using M3 = std::array<std::array<long double, 3>, 3>;
 
-// Companion Phi of ARIMA(2,1,0) (ALGORITHMS.md §1.2), written out independently.
+// Companion Phi of ARIMA(2,1,0) (docs/algorithms.md §1.2), written out independently.
 M3 phi_of(long double a1, long double a2) {
   return {{{1 + a1, a2 - a1, -a2}, {1, 0, 0}, {0, 1, 0}}};
 }
@@ -93,7 +93,7 @@ TEST(Ckf, SteadyStateImpulseResponseMatchesTheRiccatiGain) {
 }
 
 // Static model with a1 = a2 = 0: the first state is white, P_{k,k-1}(0,0) = Q exactly, so the
-// steady gain is Q / (Q + R) (ALGORITHMS.md §1.1: ~0.0099).
+// steady gain is Q / (Q + R) (docs/algorithms.md §1.1: ~0.0099).
 TEST(Ckf, StaticWhiteModelGainIsQOverQPlusR) {
   fl::FilterParams p;
   p.model = fl::ModelKind::static_ar2;

@@ -1,5 +1,5 @@
-// The command-scheduled KF (cskf, ALGORITHMS.md §13, docs/replication.md "cskf"): the hint API,
-// its windows, and the acceptance figures of issue 17 on the synthetic Table-2 set that
+// The command-scheduled KF (cskf, docs/algorithms.md §13, docs/replication.md "cskf"): the hint
+// API, its windows, and the acceptance figures of issue 17 on the synthetic Table-2 set that
 // `fogrig replicate` uses (100 Hz, 61 s + 15 x 20 s, ramps at 100 deg/s^2, sigma 0.038 with a
 // 1.5 % Gauss-Markov drift, hints at the command times +-50 ms), seeds 1-4.
 #include <gtest/gtest.h>

@@ -1,7 +1,7 @@
-// The robust expectations of ALGORITHMS.md §11.4 on seeded synthetic data "of similar character"
-// (§11.5): step profiles like Tables 2 and 3, static noise. The paper's absolute values are not
-// targets (§11.4: "reproduce the ORDER, not the values"); each assertion is an ordering or a
-// bit identity that a different algorithm would break.
+// The robust expectations of docs/algorithms.md §11.4 on seeded synthetic data "of similar
+// character" (§11.5): step profiles like Tables 2 and 3, static noise. The paper's absolute values
+// are not targets (§11.4: "reproduce the ORDER, not the values"); each assertion is an ordering or
+// a bit identity that a different algorithm would break.
 //
 // Records: Table 2 profile at 100 Hz with 20 s segments (the first 61 s), ramps at 100 deg/s^2,
 // sigma 0.038 and 0.3 (36 100 samples each); Table 3 profile at 200 Hz cut after the +50 row

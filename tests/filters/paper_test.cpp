@@ -1,5 +1,5 @@
 // The seed paper's published tables as transcribed (paper_tables.hpp), checked against the
-// ranges ALGORITHMS.md §11.1-11.3 reads off them, and the §11.5 synthetic measurement.
+// ranges docs/algorithms.md §11.1-11.3 reads off them, and the §11.5 synthetic measurement.
 #include <gtest/gtest.h>
 
 #include <algorithm>
@@ -27,7 +27,7 @@ TEST(PaperTables, Table2MatchesTheOrderingReadOffInAlgorithmsMd) {
     EXPECT_LE(t[i].filter[3], *std::min_element(t[i].filter.begin(), t[i].filter.end())) << i;
     EXPECT_GE(t[i].filter[0], 0.0064) << i;  // CKF flat 0.0064-0.0073
     EXPECT_LE(t[i].filter[0], 0.0073) << i;
-    EXPECT_GE(t[i].input, 0.0349) << i;  // ALGORITHMS.md rounds the 0.0349 row to 0.035
+    EXPECT_GE(t[i].input, 0.0349) << i;  // docs/algorithms.md rounds the 0.0349 row to 0.035
     EXPECT_LE(t[i].input, 0.156) << i;
   }
   EXPECT_EQ(t[1].filter[1], 4.6724);  // RWE-AKFG after +50 -> +20

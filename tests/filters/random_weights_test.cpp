@@ -1,6 +1,6 @@
-// Dirichlet(1..1) weights (ALGORITHMS.md §4). The inverse-CDF stream is recomputed here from its
-// definition (mt19937_64, 53 high bits, -log1p(-U)), so a change of generator or transform fails;
-// the ziggurat sampler is checked against the exponential distribution itself.
+// Dirichlet(1..1) weights (docs/algorithms.md §4). The inverse-CDF stream is recomputed here from
+// its definition (mt19937_64, 53 high bits, -log1p(-U)), so a change of generator or transform
+// fails; the ziggurat sampler is checked against the exponential distribution itself.
 #include "fogrig/filters/random_weights.hpp"
 
 #include <gtest/gtest.h>

@@ -1,4 +1,4 @@
-// Segment metrics of ALGORITHMS.md §10 on constructed estimates whose RMSE and convergence
+// Segment metrics of docs/algorithms.md §10 on constructed estimates whose RMSE and convergence
 // time are known in closed form.
 #include "fogrig/filters/analysis/segments.hpp"
 

@@ -1,6 +1,6 @@
 #pragma once
 // Test helpers (not library code): synthetic FOG records "of similar character" to the paper's
-// (ALGORITHMS.md §11.5) and the small metrics the tests need (RMSE per segment, the §10
+// (docs/algorithms.md §11.5) and the small metrics the tests need (RMSE per segment, the §10
 // convergence time). The official segment metrics live in filters/analysis (another module).
 #include <algorithm>
 #include <cmath>
@@ -92,7 +92,7 @@ inline double rmse_full(const Record& r, const std::vector<double>& est, std::si
   return rmse(est, r.truth, r.seg_begin[i], r.seg_end[i]);
 }
 
-/// RMSE over [begin + 2 s, end - 0.5 s] (ALGORITHMS.md §10).
+/// RMSE over [begin + 2 s, end - 0.5 s] (docs/algorithms.md §10).
 inline double rmse_steady(const Record& r, const std::vector<double>& est, std::size_t i) {
   const auto guard = static_cast<std::size_t>(2.0 * r.fs_hz);
   const auto pre = static_cast<std::size_t>(0.5 * r.fs_hz);
@@ -110,10 +110,10 @@ inline double error_std(const Record& r, const std::vector<double>& est, std::si
   return std::sqrt(s / static_cast<double>(b - a - 1));
 }
 
-/// ALGORITHMS.md §10 convergence time of segment i >= 1 [s]: the first time after the onset from
-/// which the error, smoothed by a 0.05 s centred moving average, stays within
-/// eps = max(0.02 |dOmega|, eps_abs) for >= 2 s, searching up to 0.5 s before the next onset.
-/// +inf if no such hold fits ("> segment length").
+/// docs/algorithms.md §10 convergence time of segment i >= 1 [s]: the first time after the onset
+/// from which the error, smoothed by a 0.05 s centred moving average, stays within eps = max(0.02
+/// |dOmega|, eps_abs) for >= 2 s, searching up to 0.5 s before the next onset. +inf if no such hold
+/// fits ("> segment length").
 inline double t_conv(const Record& r, const std::vector<double>& est, std::size_t i,
                      double eps_abs) {
   const double fs = r.fs_hz;

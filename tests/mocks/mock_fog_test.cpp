@@ -122,7 +122,7 @@ TEST(MockFog, CommandSetEchoesAndConfigModeStopsTheStream) {
   EXPECT_EQ(r.counters().seq_gaps, 0u);  // the sequence resumes where it stopped
 }
 
-// IEEE Std 952 read-off by weighted least squares on the Allan variance (ALGORITHMS.md §9,
+// IEEE Std 952 read-off by weighted least squares on the Allan variance (docs/algorithms.md §9,
 // "alternative"): sigma^2 = N^2/tau + (2 ln2/pi) B^2 + K^2 tau/3, weights ~ sqrt(clusters)/sigma^2.
 struct Terms {
   double n_deg_per_sqrt_h, b_deg_per_h, k_deg_per_h_per_sqrt_h;

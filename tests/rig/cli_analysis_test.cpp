@@ -308,7 +308,7 @@ TEST(CliCalibrate, NeedsTheCommandedColumnAndEnoughSegments) {
 }
 
 TEST(CliReplicate, Table2ReproducesTheRobustOrderings) {
-  // ALGORITHMS.md §11.4, the robust expectations at sigma = 0.038 (Table 2 profile, 100 Hz):
+  // docs/algorithms.md §11.4, the robust expectations at sigma = 0.038 (Table 2 profile, 100 Hz):
   // first segment identical for the RWE family; T_conv DFAKF < CKF << RWE-AKFG after every step.
   const auto r = run({bin("fogrig"), "replicate", "--table", "2", "--json", "--seed", "3"});
   ASSERT_EQ(r.exit_code, 0) << r.err;

@@ -1,6 +1,6 @@
 #pragma once
-/// Adaptive moving average (AMA) discontinuity detector (seed paper eqs. 1-9, ALGORITHMS.md §3)
-/// and its fixed-lag causal form (§8.4 a). Works on the raw rate; numbers in, flags out.
+/// Adaptive moving average (AMA) discontinuity detector (seed paper eqs. 1-9, docs/algorithms.md
+/// §3) and its fixed-lag causal form (§8.4 a). Works on the raw rate; numbers in, flags out.
 ///
 /// Offline (the paper): non-overlapping frames of N' samples, each processed on its own with
 /// truncated windows at the frame edges; lambda = max(mean(s^2) ln 20, c_floor median(s^2)) over

@@ -1,6 +1,6 @@
 #pragma once
-/// AR(2) models of the gyro rate (ALGORITHMS.md §1): the static AR(2) on the mean-removed rate and
-/// the dynamic ARIMA(2,1,0) (AR(2) on the differences) in 3-state companion form. Fitted once,
+/// AR(2) models of the gyro rate (docs/algorithms.md §1): the static AR(2) on the mean-removed rate
+/// and the dynamic ARIMA(2,1,0) (AR(2) on the differences) in 3-state companion form. Fitted once,
 /// from a segment (the paper: the first 6000 samples / differences), and kept for the record.
 #include <Eigen/Core>
 
@@ -40,7 +40,7 @@ void fit_ar2(std::span<const double> y, ArMethod method, double& a1, double& a2)
 
 /// Variance (mean removed, 1/n) of the first differences of a segment of rates, the same
 /// differences fit_dynamic() uses [(deg/s)^2]; 0 with fewer than two of them. Half of it
-/// estimates the variance of white measurement noise (cskf's R-hat_0, ALGORITHMS.md §13).
+/// estimates the variance of white measurement noise (cskf's R-hat_0, docs/algorithms.md §13).
 [[nodiscard]] double difference_variance(std::span<const double> z_dps);
 
 /// Phi of the static model: [[a1, a2], [1, 0]].

@@ -1,7 +1,7 @@
 #pragma once
 /// Chi-square distribution with an integer number of degrees of freedom, for the innovation test
-/// (ALGORITHMS.md §8.4 b). Closed forms (Abramowitz & Stegun 26.4.4-26.4.5), no special-function
-/// library.
+/// (docs/algorithms.md §8.4 b). Closed forms (Abramowitz & Stegun 26.4.4-26.4.5), no
+/// special-function library.
 #include <cstddef>
 
 namespace fogrig::filters {

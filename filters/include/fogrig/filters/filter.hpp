@@ -1,7 +1,8 @@
 #pragma once
 /// One interface for the seed paper's five filters (Yang et al., Sensors 15(10) 26940, 2015;
-/// ALGORITHMS.md) and the command-scheduled cskf (§13), used alike by the rig (live, every gyro sample), `fogrig filter` and the tests.
-/// Create one with make_filter() (registry.hpp) from a name and a FilterParams or a key/value map.
+/// docs/algorithms.md) and the command-scheduled cskf (§13), used alike by the rig (live, every
+/// gyro sample), `fogrig filter` and the tests. Create one with make_filter() (registry.hpp) from a
+/// name and a FilterParams or a key/value map.
 ///
 /// Data flow of one instance, per sample, in index order:
 ///
@@ -21,7 +22,7 @@
 /// Numbers in, numbers out: no clock, no I/O, no allocation per sample in steady state, no
 /// exceptions after construction. Not thread-safe: one thread (or strand) per instance.
 ///
-/// Decisions where ALGORITHMS.md is silent, ambiguous or (for an implementation) wrong:
+/// Decisions where docs/algorithms.md is silent, ambiguous or (for an implementation) wrong:
 ///  1. DMKF/DMAKF Q: stable Q = q_process_dps2 (= the paper's k1 R), transition Q = k2 R. Computing
 ///     k1 R would give 1.0000000000000002e-4, not 1e-4, and break the bit identity of the RWE
 ///     family on static data (§8.1).
@@ -110,7 +111,7 @@ struct FilterStats {
 };
 
 /// A commanded change of the rate the gyro senses, for the filters that use the rig's commands
-/// (cskf, ALGORITHMS.md §13; the others ignore it). Times are positions on the filter's input
+/// (cskf, docs/algorithms.md §13; the others ignore it). Times are positions on the filter's input
 /// index, sample k being the k-th push since construction or reset() (fractions allowed), so
 /// that the filter needs no clock: the caller maps its time (the rig's device time) onto it.
 struct CommandHint {

@@ -1,8 +1,9 @@
 #pragma once
 /// Parameters of the seed paper's filters (Yang et al., Sensors 15(10) 26940, 2015) and their
-/// detectors, as reconstructed in ALGORITHMS.md. One struct for every filter, units in the names:
-/// `_dps` deg/s, `_dps2` (deg/s)^2, `_hz` Hz, `_samples` a count of samples. Noise variances are in
-/// the data's own units (the paper's Q = 1e-4, R = 0.01 are tuning constants, not measured noise).
+/// detectors, as reconstructed in docs/algorithms.md. One struct for every filter, units in the
+/// names: `_dps` deg/s, `_dps2` (deg/s)^2, `_hz` Hz, `_samples` a count of samples. Noise
+/// variances are in the data's own units (the paper's Q = 1e-4, R = 0.01 are tuning constants,
+/// not measured noise).
 ///
 /// The same parameters can be given as a string key/value map (the experiment plans' TOML tables),
 /// see params_from_map(); every key and its default is listed by params_to_map(FilterParams{}).
@@ -29,7 +30,7 @@ enum class FilterKind {
   cskf,      ///< [cskf] command-scheduled KF: the rig's commands open transition windows, §13
 };
 
-/// State-space model (ALGORITHMS.md §1).
+/// State-space model (docs/algorithms.md §1).
 enum class ModelKind {
   static_ar2,     ///< "static": AR(2) on the mean-removed rate, 2 states
   dynamic_arima,  ///< "dynamic": ARIMA(2,1,0), AR(2) on the differences, 3 states (companion form)
@@ -119,7 +120,7 @@ struct Chi2Params {
   std::size_t hold_samples = 0;    ///< flag held after the last exceedance; 0 = the RWE window N
 };
 
-/// The command-scheduled KF (ALGORITHMS.md §13, docs/replication.md "cskf"). Its model is the
+/// The command-scheduled KF (docs/algorithms.md §13, docs/replication.md "cskf"). Its model is the
 /// dynamic one; N is rwe_window_samples (25), P_0 is p0_dps2, R-hat starts at
 /// var(diff(z) over the AR fit stretch) / 2 (measurement_noise_dps2 with supplied coefficients).
 struct CskfParams {
@@ -140,7 +141,7 @@ struct CskfParams {
 };
 
 /// Every parameter of every filter; each filter reads the ones it uses (see params_to_map for the
-/// key names). Defaults are the paper's values or ALGORITHMS.md's reconstruction defaults.
+/// key names). Defaults are the paper's values or docs/algorithms.md's reconstruction defaults.
 struct FilterParams {
   ModelKind model = ModelKind::dynamic_arima;
   double fs_hz = 100.0;  ///< sample rate: sets the AMA q default and the dt plausibility check
@@ -165,7 +166,7 @@ struct FilterParams {
   std::uint64_t seed = 1;               ///< mt19937_64 seed of this filter's weight stream
   bool deterministic_weights = false;   ///< v_i = 1/N instead of Dirichlet draws (tests)
   /// How the Exp(1) variates behind the weights are drawn (random_weights.hpp): "ziggurat"
-  /// (default, fast) or "inverse-cdf" (ALGORITHMS.md §4's -log1p(-U), ~2x slower filters).
+  /// (default, fast) or "inverse-cdf" (docs/algorithms.md §4's -log1p(-U), ~2x slower filters).
   WeightSampler weight_sampler = WeightSampler::ziggurat;
   InnovationWeightScale innovation_weight_scale = InnovationWeightScale::one;
   InnovationWindow innovation_window = InnovationWindow::including_current;

@@ -1,14 +1,14 @@
 #pragma once
-/// Random weighting estimation weights (ALGORITHMS.md §4): Dirichlet(1, ..., 1) draws, bit for bit
-/// reproducible from a seed: v_i = E_i / sum_j E_j with E_i ~ Exp(1) i.i.d. from std::mt19937_64
-/// (the standard library's exponential_distribution is implementation-defined).
+/// Random weighting estimation weights (docs/algorithms.md §4): Dirichlet(1, ..., 1) draws, bit for
+/// bit reproducible from a seed: v_i = E_i / sum_j E_j with E_i ~ Exp(1) i.i.d. from
+/// std::mt19937_64 (the standard library's exponential_distribution is implementation-defined).
 ///
 /// Two ways to turn the 64-bit words into E_i, both exact in distribution:
 /// * WeightSampler::ziggurat (default): Marsaglia & Tsang's ziggurat for the exponential
 ///   (J. Stat. Softw. 5(8), 2000), 256 layers, 53-bit magnitudes: one word per variate in ~98.9 %
 ///   of the cases, a table lookup and a multiply; exp/log1p only on the rare wedge/tail path.
-///   ALGORITHMS.md §4 prescribes the inverse CDF; it costs one glibc log1p (~70 instructions) per
-///   weight, 25 per sample, which kept the RWE filters at half their 3 M samples/s target. The
+///   docs/algorithms.md §4 prescribes the inverse CDF; it costs one glibc log1p (~70 instructions)
+///   per weight, 25 per sample, which kept the RWE filters at half their 3 M samples/s target. The
 ///   ziggurat is what numpy uses for its exponential variates.
 /// * WeightSampler::inverse_cdf: E_i = -log1p(-U_i), U_i the 53 high bits of a word (the literal
 ///   §4 recipe, for comparisons with other implementations of it).

@@ -164,8 +164,8 @@ struct FilterSpec {
 };
 
 /// When the live filters get their first sample. Their AR models are fitted on the first
-/// samples they see (ALGORITHMS.md §1.3), which must be at a constant rate: `first_dwell` skips
-/// the ramp to the first segment.
+/// samples they see (docs/algorithms.md §1.3), which must be at a constant rate: `first_dwell`
+/// skips the ramp to the first segment.
 enum class FilterStart : std::uint8_t {
   run,          ///< the run's first sample
   first_dwell,  ///< the first sample of the first recorded dwell (the default)

@@ -119,7 +119,7 @@ struct SegmentsRunOptions {
 };
 
 /// Per segment x per series (raw and every filter) RMSE_full, RMSE_steady and T_conv
-/// (ALGORITHMS.md §10, filters::analysis::segment_metrics()) against the truth over the
+/// (docs/algorithms.md §10, filters::analysis::segment_metrics()) against the truth over the
 /// segments with a constant commanded input-axis rate (rate, rest, dwell, wait). A segment runs
 /// from its settle_start_index to the next segment's (the last: to its dwell end). Evaluation
 /// starts at the first sample every compared series has a value. Throws AnalysisError: unknown

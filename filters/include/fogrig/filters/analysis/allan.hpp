@@ -1,5 +1,5 @@
 #pragma once
-/// Allan deviation of rate samples (ALGORITHMS.md §9; IEEE Std 952-1997 Annex C; NIST SP 1065
+/// Allan deviation of rate samples (docs/algorithms.md §9; IEEE Std 952-1997 Annex C; NIST SP 1065
 /// "Handbook of Frequency Stability Analysis", Riley 2008, §5.2 and §5.3).
 ///
 /// A gyro's rate samples play the part of NIST's fractional-frequency data y, their integral (the

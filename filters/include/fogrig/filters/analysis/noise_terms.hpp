@@ -1,5 +1,5 @@
 #pragma once
-/// IEEE Std 952-1997 (Annex C) noise terms from an Allan deviation curve (ALGORITHMS.md §9):
+/// IEEE Std 952-1997 (Annex C) noise terms from an Allan deviation curve (docs/algorithms.md §9):
 /// quantization Q, angle random walk N, bias instability B, rate random walk K and rate ramp R.
 ///
 /// AVAR models (sigma in deg/s, tau in s): Q: 3 Q^2 / tau^2, N: N^2 / tau, B: (2 ln 2 / pi) B^2,
@@ -82,7 +82,7 @@ inline constexpr std::size_t kSlopeMinRunSegments = 2;
 /// slope stays within 0.25 of 0 for a factor 3 in tau.
 inline constexpr std::size_t kSlopeMinRunSegmentsFlat = 3;
 
-/// Slope-line method (IEEE Std 952 Annex C; ALGORITHMS.md §9), over the points with
+/// Slope-line method (IEEE Std 952 Annex C; docs/algorithms.md §9), over the points with
 /// edf >= kSlopeMethodMinEdf. For Q (-1), N (-1/2), K (+1/2) and R (+1): inside the term's
 /// region (see kSlopeMinRunSegments), the point whose local slope (mean of its two segments)
 /// is closest to the term's slope; the line of the exact slope through it is read at

@@ -1,6 +1,6 @@
 #pragma once
 /// The seed paper's published results, transcribed for `fogrig replicate` to print beside the
-/// reproduced values (ALGORITHMS.md §11.1-11.3). Source: the seed paper (Sensors 15(10),
+/// reproduced values (docs/algorithms.md §11.1-11.3). Source: the seed paper (Sensors 15(10),
 /// 26940, 2015; shared/seed/000_0d7d13f6df214a60.txt), Tables 1, 2 and 3, digits as printed.
 /// Data only: constexpr, no state.
 #include <array>
@@ -26,7 +26,7 @@ inline constexpr std::array<Table1Row, 5> kTable1 = {{
     {"AMA-RWE-DMAKF", 6.711e-5, 2.282e-6},
     {"AMA-RWE-DFAKF", 6.705e-5, 2.264e-6},
 }};
-/// Table 1 setting: 3 h static record at 100 Hz (ALGORITHMS.md §9).
+/// Table 1 setting: 3 h static record at 100 Hz (docs/algorithms.md §9).
 inline constexpr double kTable1SampleRateHz = 100.0;
 
 /// One row of Tables 2 and 3: the commanded rate of a constant-rate segment and the RMSE

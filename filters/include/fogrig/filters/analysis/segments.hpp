@@ -1,6 +1,6 @@
 #pragma once
 /// Constant-rate segments of a commanded-rate series, and the per-segment, per-filter metrics
-/// of ALGORITHMS.md §10: RMSE_full, RMSE_steady (guard times) and the convergence time T_conv
+/// of docs/algorithms.md §10: RMSE_full, RMSE_steady (guard times) and the convergence time T_conv
 /// with the band / hold / search rule of §10.
 ///
 /// Pure functions over sample arrays at a fixed rate fs; no I/O, any thread. Units: deg/s, s.

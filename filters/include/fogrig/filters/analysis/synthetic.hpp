@@ -1,7 +1,7 @@
 #pragma once
 /// Synthetic gyro signals with known statistics, for tests, benchmarks and `fogrig replicate`:
 /// IEEE Std 952 noise terms (with their exact Allan variance) and the rate-step profiles of the
-/// seed paper's dynamic tests (ALGORITHMS.md §11.5), ramped with a table acceleration limit.
+/// seed paper's dynamic tests (docs/algorithms.md §11.5), ramped with a table acceleration limit.
 ///
 /// Deterministic: every generator takes its seed (std::mt19937_64), no global state, any
 /// thread. Units: deg/s, s, Hz.
@@ -67,7 +67,7 @@ struct RateProfile {
 [[nodiscard]] RateProfile ramped_profile(std::span<const ProfileStep> steps, double fs_hz,
                                          double accel_dps2);
 
-/// The seed paper's dynamic profiles (ALGORITHMS.md §11.2, §11.3): Table 2's 16 rates
+/// The seed paper's dynamic profiles (docs/algorithms.md §11.2, §11.3): Table 2's 16 rates
 /// (50, 20, ... -50) and Table 3's 26 rates (0, -2, 2, ... -200, 200, 0), each held
 /// `segment_s`, the first `first_segment_s` (>= 61 s so the AR fit sees 6000 clean differences).
 [[nodiscard]] std::vector<ProfileStep> paper_table2_steps(double segment_s = 20.0,
@@ -86,7 +86,7 @@ struct PaperNoise {
 [[nodiscard]] std::vector<double> paper_measurement(std::span<const double> truth_dps, double fs_hz,
                                                     const PaperNoise& noise, std::uint64_t seed);
 
-/// The command hints a rig would give for a sampled profile (cskf, ALGORITHMS.md §13): one per
+/// The command hints a rig would give for a sampled profile (cskf, docs/algorithms.md §13): one per
 /// onset whose command differs from the previous one, at the ramp's start (input position
 /// onset - 1: sample `onset` already holds the first ramp increment) plus a timing error drawn
 /// uniformly from [-timing_error_s, +timing_error_s] (a generator seeded from `seed`, independent
