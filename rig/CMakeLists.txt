@@ -94,6 +94,7 @@ add_executable(fogrig
   app/main.cpp
   cli/register.cpp
   cli/gyro_options.cpp
+  cli/device_option.cpp
   cli/cmd_ports.cpp
   cli/cmd_decode.cpp
   cli/cmd_selfcheck.cpp

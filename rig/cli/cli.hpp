@@ -4,12 +4,19 @@
 /// commands are thin: parse, call the library, print.
 #include <CLI/CLI.hpp>
 
+#include <cstdint>
 #include <limits>
 #include <memory>
 #include <stdexcept>
 #include <string>
+#include <string_view>
 
 #include "fogrig/drivers/input_checks.hpp"
+
+namespace fogrig::devices {
+struct Description;
+enum class DescriptionKind : std::uint8_t;
+}  // namespace fogrig::devices
 
 namespace fogrig::cli {
 
@@ -29,6 +36,12 @@ class Failure : public std::runtime_error {
  private:
   int exit_code_;
 };
+
+/// A `--table-device` / `--gyro-device` option: loads SPEC (a shipped name or a file), prints its
+/// diagnostics (FILE:LINE:COLUMN) on stderr, and throws Failure (exit 2) naming the option when it
+/// cannot be read, is invalid, or describes another kind of device (device_option.cpp).
+devices::Description load_device_option(std::string_view option, const std::string& spec,
+                                        devices::DescriptionKind want);
 
 /// Checks of numeric options (CLI11 validators, one implementation: input::number_check): a
 /// finite decimal number in the range, or the option is refused (exit 2) with a message naming

@@ -189,20 +189,7 @@ class Session {
   static std::string describe_event(const drivers::TableEvent& e) { return drivers::describe(e); }
 
   static std::shared_ptr<const devices::TableMap> load_map(const std::string& spec) {
-    devices::LoadResult r;
-    try {
-      r = devices::load_description(spec);
-    } catch (const std::system_error& e) {
-      throw Failure(kExitUsage, "--table-device " + spec + ": " + e.what());
-    }
-    for (const auto& d : r.diagnostics)
-      std::fprintf(stderr, "%s\n", devices::format_diagnostic(d, spec).c_str());
-    if (!r.ok()) throw Failure(kExitUsage, "--table-device " + spec + ": not a valid description");
-    if (!r.description->table)
-      throw Failure(kExitUsage, "--table-device " + spec + ": a " +
-                                    std::string(devices::to_string(r.description->kind)) +
-                                    " description, not a table map");
-    return r.description->table;
+    return load_device_option("--table-device", spec, devices::DescriptionKind::table).table;
   }
 
   boost::asio::io_context io_;

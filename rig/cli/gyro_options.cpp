@@ -83,18 +83,7 @@ void CsvOut::fixed(double v, int decimals) {
 
 std::shared_ptr<const devices::FrameFormat> load_gyro_device(const std::string& spec) {
   if (spec.empty()) return nullptr;
-  devices::LoadResult d;
-  try {
-    d = devices::load_description(spec);
-  } catch (const std::system_error& e) {
-    throw Failure(kExitUsage, "--gyro-device " + spec + ": " + e.what());
-  }
-  for (const auto& diag : d.diagnostics)
-    std::fprintf(stderr, "%s\n", devices::format_diagnostic(diag).c_str());
-  if (!d.ok() || !d.description->gyro)
-    throw Failure(kExitUsage, "--gyro-device " + spec + ": " +
-                                  (d.ok() ? "not a gyro frame description" : "does not load"));
-  return d.description->gyro;
+  return load_device_option("--gyro-device", spec, devices::DescriptionKind::gyro).gyro;
 }
 
 void write_decode_fields(CsvOut& out, const drivers::GyroReading& r) {
