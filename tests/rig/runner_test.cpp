@@ -443,18 +443,7 @@ TEST(Runner, StallsWithoutLostFramesAreCoalescedEventsNotPauses) {
 // A plan whose first step is a long rest dwell (20 s = 2000 samples at 100 Hz), then a rate.
 std::string long_dwell_plan(const std::string& on_gap) {
   return R"(name = "gaps"
-[devices.table]
-tcp = "127.0.0.1:1502"
-[devices.gyro]
-port = "/dev/fake-gyro"
-rate_hz = 100
-[mounting]
-input_axis = 1
-latitude_deg = 45.0
-[limits.axis1]
-max_rate_dps = 100.0
-max_accel_dps2 = 100.0
-[interlocks]
+)" + fogrig::test::fake_bench_toml() + R"([interlocks]
 gyro_stall = "abort"
 on_gap = ")" + on_gap + R"("
 [[steps]]
